@@ -1,0 +1,246 @@
+"""The work behind each ``sphfsi`` sub-command."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import sys
+import time
+from pathlib import Path
+
+from coupling.config import CaseConfig, load_case, parse_override
+from coupling.output import OutputExistsError, prepare_output_dir, setup_run_log, write_json
+from coupling.schema import ConfigError
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+
+def _output_dir(cfg: CaseConfig, out: Path | None) -> Path:
+    return out if out is not None else cfg.case_dir / "output"
+
+
+def _prepare(path: Path, force: bool, resume: bool) -> Path | None:
+    try:
+        return prepare_output_dir(path, force=force, resume=resume)
+    except OutputExistsError as exc:
+        print(f"sphfsi: error: {exc}", file=sys.stderr)
+        return None
+
+
+def run(case_dir: Path, overrides: list[str], out: Path | None, force: bool,
+        resume: bool) -> int:
+    """``sphfsi run``: the fluid case (or the structure alone for a structure-only case)."""
+    cfg = load_case(case_dir, overrides)
+    if not cfg.has_fluid:
+        return structure(case_dir, overrides, out, force, from_fluid=False)
+    if force and resume:
+        raise ConfigError("--force and --resume exclude each other: --force deletes the "
+                          "checkpoint that --resume continues from.")
+    out_dir = _prepare(_output_dir(cfg, out), force, resume)
+    if out_dir is None:
+        return EXIT_BAD_INPUT
+    from coupling.runner import run_case
+
+    log = setup_run_log(out_dir)
+    try:
+        summary = run_case(cfg, out_dir, resume=resume, log=log)
+    except FileNotFoundError as exc:
+        print(f"sphfsi: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print_summary(summary, out_dir)
+    return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
+
+
+def print_summary(summary: dict, out_dir: Path) -> None:
+    lines = [
+        f"{summary['case']}: {summary['status']} in {summary['wall_time_s']:.1f} s, "
+        f"{summary['steps']} steps, {summary['particles']['total']} particles, "
+        f"{summary['particle_steps_per_s']:.3g} particle-steps/s",
+    ]
+    if summary.get("reason"):
+        lines.append(f"  reason: {summary['reason']}")
+    for key, value in summary.get("metrics", {}).items():
+        if isinstance(value, float):
+            lines.append(f"  {key}: {value:.6g}")
+        elif isinstance(value, int | str):
+            lines.append(f"  {key}: {value}")
+    lines.append(f"  outputs: {out_dir} (summary.json; open particles.xdmf in ParaView)")
+    print("\n".join(lines))
+
+
+def check(case_dir: Path, overrides: list[str], calibrate: bool) -> int:
+    """``sphfsi check``: validate and print the resolved parameters and cost estimates."""
+    cfg = load_case(case_dir, overrides)
+    if not cfg.has_fluid:
+        print(f"{cfg.case.name}: valid structure-only case (model {cfg.structure.model}).")
+        return EXIT_OK
+    from coupling.runner import build_simulation
+
+    sim = build_simulation(cfg)
+    sim.start()
+    dt = sim.time_step()
+    n = sim.particles.count
+    steps = math.ceil(cfg.time.end / dt)
+    # Per particle: the state, rates, integrator history and cell-list buffers (float64/int64).
+    bytes_per_particle = 8 * (cfg.dim * 9 + 12)
+    lines = [
+        f"case {cfg.case.name} ({cfg.case.type}) is valid.",
+        f"  dimension            {cfg.dim}",
+        f"  fluid particles      {sim.particles.fluid_count}",
+        f"  boundary particles   {sim.particles.boundary_count} ({cfg.walls.type}, "
+        f"{cfg.wall_layers} layers)",
+        f"  dp                   {cfg.fluid.dp:g} m",
+        f"  h                    {cfg.smoothing_length:g} m ({cfg.fluid.kernel})",
+        f"  c0                   {sim.scheme.c0:.4g} m/s",
+        f"  integrator           {cfg.time.integrator} "
+        f"({sim.integrator.evaluations_per_step} rate evaluations per step)",
+        f"  estimated dt         {dt:.4g} s (initial; it shrinks as the flow speeds up)",
+        f"  estimated steps      {steps}",
+        f"  estimated memory     {bytes_per_particle * n / 2**20:.1f} MiB "
+        f"(+ ~{40 * n / 2**20:.1f} MiB per snapshot on disk)",
+    ]
+    if calibrate:
+        sim.step()  # compile or load every kernel before timing
+        count = 5
+        start = time.perf_counter()
+        for _ in range(count):
+            sim.step()
+        per_step = (time.perf_counter() - start) / count
+        lines.append(
+            f"  run-time estimate    {per_step * steps:.0f} s ({per_step * 1e3:.2f} ms per step, "
+            f"{n / per_step:.3g} particle-steps/s, from {count} timed steps)"
+        )
+    print("\n".join(lines))
+    return EXIT_OK
+
+
+def _parse_vary(items: list[str]) -> list[tuple[str, list[str]]]:
+    out = []
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--vary expects KEY=V1,V2,..., got {item!r}.")
+        key, values = item.split("=", 1)
+        parse_override(f"{key}=0")
+        choices = [v.strip() for v in values.split(",") if v.strip()]
+        if not choices:
+            raise ConfigError(f"--vary {key}: give at least one value.")
+        out.append((key.strip(), choices))
+    return out
+
+
+def flatten_metrics(metrics: dict, prefix: str = "") -> dict[str, float | int | str]:
+    """Scalar metrics with dotted names (lists and nested tables are skipped or flattened)."""
+    flat = {}
+    for key, value in metrics.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(flatten_metrics(value, f"{name}."))
+        elif isinstance(value, int | float | str) and not isinstance(value, bool):
+            flat[name] = value
+    return flat
+
+
+def sweep(case_dir: Path, overrides: list[str], vary: list[str], out: Path | None,
+          force: bool) -> int:
+    """``sphfsi sweep``: run every combination and tabulate metrics against wall time."""
+    axes = _parse_vary(vary)
+    base = load_case(case_dir, overrides)
+    root = out if out is not None else base.case_dir / "sweep"
+    combos = list(itertools.product(*[values for _, values in axes]))
+    # Validate every combination before running any.
+    configs = []
+    for combo in combos:
+        sets = [f"{key}={value}" for (key, _), value in zip(axes, combo, strict=True)]
+        configs.append((sets, load_case(case_dir, overrides + sets)))
+    root.mkdir(parents=True, exist_ok=True)
+    from coupling.runner import run_case
+
+    rows = []
+    for sets, cfg in configs:
+        label = "__".join(s.replace("=", "-").replace("/", "_") for s in sets)
+        out_dir = _prepare(root / label, force, resume=False)
+        if out_dir is None:
+            return EXIT_BAD_INPUT
+        log = setup_run_log(out_dir)
+        summary = run_case(cfg, out_dir, resume=False, log=log)
+        row = {key: value for key, value in (s.split("=", 1) for s in sets)}
+        row.update({
+            "status": summary["status"],
+            "wall_time_s": round(summary["wall_time_s"], 3),
+            "steps": summary["steps"],
+            "particles": summary["particles"]["total"],
+            "particle_steps_per_s": round(summary["particle_steps_per_s"], 1),
+        })
+        row.update(flatten_metrics(summary.get("metrics", {})))
+        rows.append(row)
+        print(f"sweep {label}: {summary['status']}, {summary['wall_time_s']:.1f} s")
+    write_table(rows, root / "sweep.csv", root / "sweep.md")
+    write_json(root / "sweep.json", {"vary": dict(axes), "rows": rows})
+    print(f"sweep table: {root / 'sweep.csv'} and {root / 'sweep.md'}")
+    return EXIT_OK if all(r["status"] == "completed" for r in rows) else EXIT_FAILED
+
+
+def write_table(rows: list[dict], csv_path: Path, md_path: Path) -> None:
+    columns: list[str] = []
+    for row in rows:
+        columns += [c for c in row if c not in columns]
+    with csv_path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return "" if v is None else str(v)
+
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(fmt(r.get(c)) for c in columns) + " |" for r in rows]
+    md_path.write_text("\n".join(lines) + "\n")
+
+
+def structure(case_dir: Path, overrides: list[str], out: Path | None, force: bool,
+              from_fluid: bool) -> int:
+    """``sphfsi structure``: the structure alone under the load its case prescribes."""
+    cfg = load_case(case_dir, overrides)
+    if cfg.structure is None:
+        raise ConfigError(f"The case in '{case_dir}' has no [structure] section.")
+    if from_fluid:
+        raise ConfigError("--from-fluid needs a stored fluid interface history, which the "
+                          "one-way coupling (not yet available) writes.")
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    out_dir = _output_dir(cfg, out)
+    ok = True
+    if comm.rank == 0:
+        ok = _prepare(out_dir, force, resume=False) is not None
+    ok = comm.bcast(ok, root=0)
+    if not ok:
+        return EXIT_BAD_INPUT
+    from coupling.structure_stage import run_structure
+
+    log = setup_run_log(out_dir) if comm.rank == 0 else None
+    start = time.perf_counter()
+    metrics = run_structure(cfg.structure, out_dir, comm=comm,
+                            log=(log.info if log else (lambda *a, **k: None)))
+    if comm.rank == 0:
+        import numba
+
+        from coupling.output import provenance
+
+        summary = {
+            "status": "completed",
+            "case": cfg.case.name,
+            "wall_time_s": time.perf_counter() - start,
+            "metrics": metrics,
+            "config": cfg.to_dict(),
+            "provenance": provenance(numba.get_num_threads()),
+        }
+        write_json(out_dir / "summary.json", summary)
+        print(f"{cfg.case.name}: structure completed in {summary['wall_time_s']:.1f} s; "
+              f"outputs in {out_dir}")
+    return EXIT_OK

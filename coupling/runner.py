@@ -1,0 +1,206 @@
+"""The fluid workflow of one case: build, run with outputs and checkpoints, summarise.
+
+``run_case`` is what ``sphfsi run`` does for a case without a structure. It owns the output
+folder: snapshots at ``output.interval``, CSV series at ``output.series_interval``, checkpoints
+at ``checkpoint.interval`` (simulated) or ``checkpoint.wall_interval`` (wall clock) and always at
+the end, ``summary.json`` and plots. The Simulation itself knows nothing of files.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from coupling.config import CaseConfig
+from coupling.monitors import make_monitor
+from coupling.output import SnapshotWriter, provenance, read_checkpoint, write_checkpoint, write_json
+from coupling.progress import Progress
+from fluid.geometry import build_tank
+from fluid.simulation import InstabilityError, SchemeParameters, Simulation
+
+CHECKPOINT_NAME = "checkpoint.h5"
+
+
+def scheme_from_config(cfg: CaseConfig) -> SchemeParameters:
+    """Resolve the case's numerical scheme to numbers."""
+    f = cfg.fluid
+    gravity = [0.0] * cfg.dim
+    gravity[-1] = -f.gravity
+    return SchemeParameters(
+        dp=f.dp, h=cfg.smoothing_length, rho0=f.rho0, c0=cfg.speed_of_sound, gamma=f.gamma,
+        gravity=tuple(gravity), kernel=f.kernel, viscosity=f.viscosity, alpha=f.alpha, nu=f.nu,
+        density_diffusion=f.density_diffusion, delta=f.delta, xsph_eps=f.xsph_eps,
+        walls=cfg.walls.type, no_slip=cfg.walls.slip == "no_slip",
+        integrator=cfg.time.integrator, cfl=cfg.time.cfl, fixed_dt=cfg.time.dt,
+        verlet_euler_interval=cfg.time.verlet_euler_interval,
+        reorder_interval=cfg.run.reorder_interval,
+        max_density_deviation=cfg.guard.max_density_deviation,
+    )
+
+
+def domain_box(cfg: CaseConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The box particles must stay in: the tank with its wall layers, plus headroom above."""
+    size = np.asarray(cfg.geometry.tank_size, dtype=float)
+    margin = (cfg.wall_layers + 1) * cfg.fluid.dp
+    lower = -margin * np.ones(cfg.dim)
+    upper = size + margin
+    upper[-1] = size[-1] * (1.0 + cfg.geometry.headroom) + margin
+    return lower, upper
+
+
+def build_simulation(cfg: CaseConfig) -> Simulation:
+    """Particles and Simulation of a tank case."""
+    if cfg.run.threads > 0:
+        numba.set_num_threads(min(cfg.run.threads, numba.config.NUMBA_NUM_THREADS))
+    scheme = scheme_from_config(cfg)
+    g = cfg.geometry
+    particles = build_tank(
+        np.array(g.tank_size), np.array(g.water_origin), np.array(g.water_size), cfg.fluid.dp,
+        cfg.fluid.rho0, scheme.c0, cfg.fluid.gravity, cfg.wall_layers,
+        obstacles=[np.array(b) for b in g.obstacles], gamma=cfg.fluid.gamma,
+    )
+    lower, upper = domain_box(cfg)
+    return Simulation(particles, scheme, lower, upper)
+
+
+def _snapshot_fields(sim: Simulation) -> dict[str, np.ndarray]:
+    p = sim.particles
+    return {
+        "position": p.position, "velocity": p.velocity, "density": p.density,
+        "pressure": p.pressure, "kind": p.kind, "ident": p.ident,
+        "neighbour_count": sim.rates.neighbour_count,
+    }
+
+
+def _next_time(t: float, interval: float) -> float:
+    """The first multiple of ``interval`` strictly after t (with a tolerance for round-off)."""
+    if interval <= 0.0:
+        return math.inf
+    return (math.floor(t / interval + 1e-9) + 1) * interval
+
+
+def save_checkpoint(sim: Simulation, out_dir: Path) -> None:
+    arrays, attrs, extra = sim.checkpoint_state()
+    write_checkpoint(out_dir / CHECKPOINT_NAME, arrays, attrs, extra)
+
+
+def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logger) -> dict:
+    """Run the fluid case into ``out_dir``; returns the summary (also written as JSON)."""
+    wall_start = time.perf_counter()
+    sim = build_simulation(cfg)
+    resume_time = None
+    if resume:
+        checkpoint = out_dir / CHECKPOINT_NAME
+        if not checkpoint.exists():
+            raise FileNotFoundError(
+                f"--resume: no checkpoint at {checkpoint}; run the case without --resume first."
+            )
+        arrays, attrs, extra = read_checkpoint(checkpoint)
+        sim.restore_state(arrays, attrs, extra)
+        resume_time = sim.time
+        log.info("resuming from %s at t = %.6g s, step %d", checkpoint, sim.time, sim.step_count)
+    else:
+        log.info("case %s: %d fluid + %d boundary particles, dim %d, dp %g m, h %g m, c0 %g m/s",
+                 cfg.case.name, sim.particles.fluid_count, sim.particles.boundary_count,
+                 cfg.dim, cfg.fluid.dp, cfg.smoothing_length, sim.scheme.c0)
+
+    monitor = make_monitor(cfg, out_dir, resume_time)
+    snapshots = SnapshotWriter(out_dir, cfg.dim, resume_time=resume_time) if (
+        cfg.output.snapshots) else None
+    sim.start()
+    if not resume:
+        monitor.sample(sim)
+        if snapshots is not None:
+            snapshots.write(sim.time, sim.step_count, _snapshot_fields(sim))
+    next_snapshot = _next_time(sim.time, cfg.output.interval)
+    next_series = _next_time(sim.time, cfg.series_interval)
+    next_checkpoint = _next_time(sim.time, cfg.checkpoint.interval)
+    last_wall_checkpoint = time.monotonic()
+    status, reason, diagnostic = "completed", None, None
+    steps_at_start = sim.step_count
+    progress = Progress(cfg.time.end, sim.time, particles=sim.particles.count, log=log)
+    loop_start = time.perf_counter()
+
+    def on_step(s: Simulation) -> None:
+        nonlocal next_snapshot, next_series, next_checkpoint, last_wall_checkpoint
+        if s.time >= next_series - 1e-12:
+            monitor.sample(s)
+            next_series = _next_time(s.time, cfg.series_interval)
+        if snapshots is not None and s.time >= next_snapshot - 1e-12:
+            snapshots.write(s.time, s.step_count, _snapshot_fields(s))
+            next_snapshot = _next_time(s.time, cfg.output.interval)
+        wall_due = cfg.checkpoint.wall_interval > 0 and (
+            time.monotonic() - last_wall_checkpoint >= cfg.checkpoint.wall_interval
+        )
+        if s.time >= next_checkpoint - 1e-12 or wall_due:
+            save_checkpoint(s, out_dir)
+            next_checkpoint = _next_time(s.time, cfg.checkpoint.interval)
+            last_wall_checkpoint = time.monotonic()
+        progress.update(s.time, s.step_count)
+
+    try:
+        sim.advance_to(cfg.time.end, on_step)
+    except InstabilityError as exc:
+        status, reason, diagnostic = "failed", str(exc), exc.diagnostic()
+        log.error("%s", exc)
+        log.error("the last checkpoint (if any) is kept in %s", out_dir / CHECKPOINT_NAME)
+    except KeyboardInterrupt:
+        status, reason = "failed", "interrupted by the user"
+        save_checkpoint(sim, out_dir)
+        log.error("interrupted at t = %.6g s; checkpoint written, continue with --resume",
+                  sim.time)
+    finally:
+        progress.close()
+    loop_time = time.perf_counter() - loop_start
+
+    if status == "completed":
+        if snapshots is not None and snapshots.entries and snapshots.entries[-1]["time"] < sim.time:
+            snapshots.write(sim.time, sim.step_count, _snapshot_fields(sim))
+        monitor.sample(sim)
+        save_checkpoint(sim, out_dir)
+    monitor.close()
+    metrics = monitor.metrics(sim) if status == "completed" else {}
+    steps = sim.step_count - steps_at_start
+    n = sim.particles.count
+    summary = {
+        "status": status,
+        "case": cfg.case.name,
+        "wall_time_s": time.perf_counter() - wall_start,
+        "loop_time_s": loop_time,
+        "steps": sim.step_count,
+        "steps_this_run": steps,
+        "simulated_time_s": sim.time,
+        "particles": {"fluid": sim.particles.fluid_count,
+                      "boundary": sim.particles.boundary_count, "total": n},
+        "particle_steps_per_s": steps * n / loop_time if loop_time > 0 else math.nan,
+        "fluid_particle_steps_per_s": (
+            steps * sim.particles.fluid_count / loop_time if loop_time > 0 else math.nan
+        ),
+        "rate_evaluations_per_step": sim.integrator.evaluations_per_step,
+        "neighbour_interactions": sim.interactions,
+        "metrics": metrics,
+        "config": cfg.to_dict(),
+        "provenance": provenance(numba.get_num_threads()),
+    }
+    if reason is not None:
+        summary["reason"] = reason
+    if diagnostic is not None:
+        summary["diagnostic"] = diagnostic
+    if status == "completed" and cfg.output.plots:
+        summary["plots"] = [p.name for p in make_plots(monitor)]
+    write_json(out_dir / "summary.json", summary)
+    return summary
+
+
+def make_plots(monitor) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return monitor.plot(plt)

@@ -1,0 +1,151 @@
+"""The WCSPH equations, one small function each, with formula and reference.
+
+Pair quantities follow one vocabulary throughout ``fluid/``: for particles a (destination) and b
+(source), ``xab = x_a - x_b``, ``vab = v_a - v_b``, ``r2ab = |xab|²``, ``dwab`` = ∇_a W_ab,
+``wab`` = W_ab, and ``hab`` the smoothing length.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+TAIT_GAMMA = 7.0
+
+
+@njit(cache=True, inline="always")
+def tait_pressure(density: float, rho0: float, b_coeff: float, gamma: float) -> float:
+    r"""Tait equation of state (Batchelor 1967; Monaghan 1994).
+
+    .. math:: P = B\left[\left(\frac{ρ}{ρ_0}\right)^γ - 1\right],\qquad B = \frac{c_0^2 ρ_0}{γ}
+
+    Use c0 ≥ 10·U_max so that density varies by less than about 1 %.
+    """
+    return b_coeff * ((density / rho0) ** gamma - 1.0)
+
+
+@njit(cache=True, inline="always")
+def tait_density(pressure: float, rho0: float, b_coeff: float, gamma: float) -> float:
+    r"""Inverse Tait equation: :math:`ρ = ρ_0 (1 + P/B)^{1/γ}`.
+
+    The base is floored at 1e-3 so that a strongly negative extrapolated pressure cannot give a
+    NaN density.
+    """
+    base = 1.0 + pressure / b_coeff
+    if base < 1e-3:
+        base = 1e-3
+    return rho0 * base ** (1.0 / gamma)
+
+
+@njit(cache=True, inline="always")
+def sound_speed(density: float, rho0: float, c0: float, gamma: float) -> float:
+    r"""Local sound speed of the Tait fluid: :math:`c = c_0 (ρ/ρ_0)^{(γ-1)/2}`."""
+    return c0 * (density / rho0) ** (0.5 * (gamma - 1.0))
+
+
+def tait_coefficient(c0: float, rho0: float, gamma: float = TAIT_GAMMA) -> float:
+    """B = c0² ρ0 / γ (Pa)."""
+    return c0 * c0 * rho0 / gamma
+
+
+@njit(cache=True, inline="always")
+def artificial_viscosity(
+    vdotx: float, r2ab: float, hab: float, cbar: float, rhobar: float, alpha: float
+) -> float:
+    r"""Monaghan artificial viscosity Π_ab (Monaghan 1992; paper eqs. 9–11).
+
+    .. math::
+        Π_{ab} = \frac{-α \bar c_{ab} μ_{ab}}{\bar ρ_{ab}} \text{ if } v_{ab}·x_{ab} < 0,
+        \text{ else } 0;\qquad μ_{ab} = \frac{h\, v_{ab}·x_{ab}}{r_{ab}^2 + η^2},\ η^2 = 0.01h^2
+    """
+    if vdotx >= 0.0:
+        return 0.0
+    mu = hab * vdotx / (r2ab + 0.01 * hab * hab)
+    return -alpha * cbar * mu / rhobar
+
+
+@njit(cache=True, inline="always")
+def laminar_viscosity_factor(
+    xdotdw: float, r2ab: float, hab: float, rho_a: float, rho_b: float, mass_b: float, nu: float
+) -> float:
+    r"""Morris et al. (1997) laminar viscous term, the factor multiplying v_ab.
+
+    .. math::
+        \left.\frac{d v_a}{dt}\right|_ν = \sum_b \frac{m_b (μ_a + μ_b)\, x_{ab}·∇_a W_{ab}}
+        {ρ_a ρ_b (r_{ab}^2 + η^2)} v_{ab},\qquad μ = ρν
+    """
+    return mass_b * nu * (rho_a + rho_b) * xdotdw / (rho_a * rho_b * (r2ab + 0.01 * hab * hab))
+
+
+@njit(cache=True, inline="always")
+def hydrostatic_density_difference(
+    gdotx: float, rho0: float, b_coeff: float, gamma: float
+) -> float:
+    r"""Hydrostatic density difference ρ^H_ba of Fourtakas et al. (2019), eq. 8.
+
+    .. math:: ρ^H_{ba} = ρ_0\left[\left(1 - \frac{ρ_0\, g·x_{ab}}{B}\right)^{1/γ} - 1\right]
+
+    With gravity (0, -g) this is ρ0[(1 + ρ0 g z_ab / B)^{1/γ} − 1], z_ab = z_a − z_b: the
+    density that b has in excess of a in a fluid at hydrostatic rest.
+    """
+    return rho0 * ((1.0 - rho0 * gdotx / b_coeff) ** (1.0 / gamma) - 1.0)
+
+
+@njit(cache=True, inline="always")
+def density_diffusion(
+    drho_dynamic_ba: float, xdotdw: float, r2ab: float, hab: float, c0: float, delta: float,
+    volume_b: float,
+) -> float:
+    r"""Density-diffusion term of one pair (Molteni & Colagrossi 2009; Fourtakas et al. 2019).
+
+    .. math::
+        D_a = -2 δ h c_0 \sum_b \frac{(ρ_b - ρ_a) - ρ^H_{ba}}{r_{ab}^2 + η^2}\,
+        x_{ab}·∇_a W_{ab}\, V_b
+
+    ρ^H_ba = 0 gives Molteni & Colagrossi's form; the Fourtakas form removes the hydrostatic
+    part so that a fluid at rest stays at rest. It is a Brookshaw Laplacian of ρ, so the sign
+    raises ρ_a where its neighbours are denser.
+    """
+    return -2.0 * delta * hab * c0 * drho_dynamic_ba * xdotdw * volume_b / (
+        r2ab + 0.01 * hab * hab
+    )
+
+
+@njit(cache=True, parallel=True)
+def update_pressure(density, kind, pressure, sound, rho0, b_coeff, gamma, c0):
+    """Pressure and sound speed of every particle from the Tait EOS (walls included)."""
+    for i in prange(density.shape[0]):
+        pressure[i] = tait_pressure(density[i], rho0, b_coeff, gamma)
+        sound[i] = sound_speed(density[i], rho0, c0, gamma)
+
+
+def hydrostatic_density(
+    depth: np.ndarray, rho0: float, gravity: float, b_coeff: float, gamma: float = TAIT_GAMMA
+) -> np.ndarray:
+    r"""Density at depth below the free surface in a Tait fluid at rest.
+
+    .. math:: ρ(d) = ρ_0\left(1 + \frac{ρ_0 g d}{B}\right)^{1/γ}
+    """
+    return rho0 * (1.0 + rho0 * gravity * np.asarray(depth) / b_coeff) ** (1.0 / gamma)
+
+
+def stable_time_step(
+    h: float, c0: float, max_acceleration: float, max_mu: float, nu: float, cfl: float,
+    laminar: bool,
+) -> float:
+    r"""Variable time step (Monaghan & Kos 1999, as in DualSPHysics).
+
+    .. math::
+        Δt = \mathrm{CFL}\,\min\left(\min_a \sqrt{h/|f_a|},\;
+        \frac{h}{c_0 + \max_{ab} |h\,v_{ab}·x_{ab}/(r_{ab}^2+η^2)|}\right)
+
+    With laminar viscosity the viscous limit 0.125 h²/ν is also applied (Morris et al. 1997).
+    """
+    dt_force = math.sqrt(h / max_acceleration) if max_acceleration > 0.0 else math.inf
+    dt_cv = h / (c0 + max_mu)
+    dt = cfl * min(dt_force, dt_cv)
+    if laminar and nu > 0.0:
+        dt = min(dt, 0.125 * h * h / nu)
+    return dt

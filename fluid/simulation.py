@@ -1,0 +1,417 @@
+"""The fluid Simulation: rate evaluation, time stepping, guard and state for checkpoints.
+
+The Simulation receives plain data (a :class:`SchemeParameters` and a :class:`Particles`) and
+knows nothing of TOML, files or the structure. The caller drives it step by step (or with
+:meth:`Simulation.advance_to`) and writes outputs between steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from fluid.equations import stable_time_step, tait_coefficient, update_pressure
+from fluid.integrators import Integrator, make_integrator
+from fluid.kernels import KERNEL_IDS, SUPPORT_RADIUS_OVER_H, kernel_normalisation
+from fluid.neighbours import CellGrid, CellList
+from fluid.pairloop import (
+    DIFFUSION_IDS,
+    VISCOSITY_IDS,
+    VISCOSITY_LAMINAR,
+    WALL_IDS,
+    WALLS_ADAMI,
+    WALLS_DBC,
+    adami_wall_kernel,
+    fluid_rates_kernel,
+    shepard_probe_kernel,
+)
+from fluid.particles import FLUID, Particles
+
+
+@dataclass(frozen=True)
+class SchemeParameters:
+    """Everything the WCSPH scheme needs, resolved to numbers (SI units)."""
+
+    dp: float
+    h: float
+    rho0: float
+    c0: float
+    gamma: float
+    gravity: tuple[float, ...]
+    kernel: str = "cubic_spline"
+    viscosity: str = "artificial"
+    alpha: float = 0.02
+    nu: float = 1.0e-6
+    density_diffusion: str = "fourtakas"
+    delta: float = 0.1
+    xsph_eps: float = 0.0
+    walls: str = "adami"
+    no_slip: bool = False
+    integrator: str = "symplectic"
+    cfl: float = 0.2
+    fixed_dt: float = 0.0
+    verlet_euler_interval: int = 40
+    reorder_interval: int = 20
+    max_density_deviation: float = 0.2
+
+    @property
+    def b_coeff(self) -> float:
+        return tait_coefficient(self.c0, self.rho0, self.gamma)
+
+
+class InstabilityError(RuntimeError):
+    """The run became unstable. Carries the diagnostic the user needs."""
+
+    def __init__(self, message: str, *, step: int, time: float, particle: int,
+                 position: list[float], cause: str) -> None:
+        super().__init__(message)
+        self.step = step
+        self.time = time
+        self.particle = particle
+        self.position = position
+        self.cause = cause
+
+    def diagnostic(self) -> dict:
+        return {
+            "message": str(self),
+            "step": self.step,
+            "time_s": self.time,
+            "worst_particle": self.particle,
+            "worst_particle_position_m": self.position,
+            "likely_cause": self.cause,
+        }
+
+
+class RateArrays:
+    """The rates of change the pair loop writes, and per-particle diagnostics."""
+
+    NAMES = ("acceleration", "density_rate", "xsph_velocity", "max_mu", "neighbour_count")
+
+    def __init__(self, n: int, dim: int) -> None:
+        self.acceleration = np.zeros((n, dim))
+        self.density_rate = np.zeros(n)
+        self.xsph_velocity = np.zeros((n, dim))
+        self.max_mu = np.zeros(n)
+        self.neighbour_count = np.zeros(n, dtype=np.int32)
+
+    def permute(self, order: np.ndarray) -> None:
+        for name in self.NAMES:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in self.NAMES}
+
+
+@njit(cache=True, parallel=True)
+def state_check(kind, position, velocity, density, rho0):
+    """Largest fluid |ρ/ρ0 − 1| and its particle; index of a non-finite particle (or -1);
+    largest fluid speed and largest fluid acceleration are not needed here."""
+    n = position.shape[0]
+    dim = position.shape[1]
+    worst = np.zeros(n)
+    bad = np.zeros(n, dtype=np.int8)
+    for i in prange(n):
+        finite = np.isfinite(density[i])
+        for k in range(dim):
+            finite = finite and np.isfinite(position[i, k]) and np.isfinite(velocity[i, k])
+        if not finite:
+            bad[i] = 1
+            worst[i] = np.inf
+        elif kind[i] == 0:
+            worst[i] = abs(density[i] / rho0 - 1.0)
+    return worst, bad
+
+
+@njit(cache=True, parallel=True)
+def max_norms(kind, velocity, acceleration):
+    """(max fluid speed, max fluid acceleration magnitude)."""
+    n = velocity.shape[0]
+    dim = velocity.shape[1]
+    vmax = 0.0
+    amax = 0.0
+    for i in prange(n):
+        if kind[i] != 0:
+            continue
+        v2 = 0.0
+        a2 = 0.0
+        for k in range(dim):
+            v2 += velocity[i, k] * velocity[i, k]
+            a2 += acceleration[i, k] * acceleration[i, k]
+        vmax = max(vmax, math.sqrt(v2))
+        amax = max(amax, math.sqrt(a2))
+    return vmax, amax
+
+
+class Simulation:
+    """A WCSPH simulation of one particle set in a bounded domain.
+
+    Parameters
+    ----------
+    particles:
+        Fluid and boundary particles.
+    scheme:
+        The resolved numerical scheme.
+    domain_lower, domain_upper:
+        The box particles must stay in; leaving it stops the run.
+    """
+
+    def __init__(self, particles: Particles, scheme: SchemeParameters,
+                 domain_lower: np.ndarray, domain_upper: np.ndarray) -> None:
+        self.particles = particles
+        self.scheme = scheme
+        self.dim = particles.dim
+        self.time = 0.0
+        self.step_count = 0
+        self.last_dt = 0.0
+        self.evaluations = 0
+        self.interactions = 0
+        support = SUPPORT_RADIUS_OVER_H * scheme.h
+        lower = np.asarray(domain_lower, dtype=float) - 1e-9
+        upper = np.asarray(domain_upper, dtype=float) + 1e-9
+        self.grid = CellGrid.covering(lower, upper, support)
+        self.cells = CellList(self.grid, particles.count)
+        self.kernel_id = KERNEL_IDS[scheme.kernel]
+        self.viscosity_id = VISCOSITY_IDS[scheme.viscosity]
+        self.diffusion_id = DIFFUSION_IDS[scheme.density_diffusion]
+        self.wall_id = WALL_IDS[scheme.walls]
+        self.alpha_d = kernel_normalisation(self.kernel_id, scheme.h, self.dim)
+        self._fluid_rates = fluid_rates_kernel(
+            self.kernel_id, self.viscosity_id, self.diffusion_id, scheme.xsph_eps > 0.0,
+            self.wall_id == WALLS_DBC,
+        )
+        self._adami_wall_state = adami_wall_kernel(self.kernel_id)
+        self._shepard_probe = shepard_probe_kernel(self.kernel_id)
+        self.gravity = np.zeros(self.dim)
+        self.gravity[:] = scheme.gravity
+        self.integrator: Integrator = make_integrator(
+            scheme.integrator, scheme.xsph_eps, scheme.verlet_euler_interval
+        )
+        n = particles.count
+        self.rates = RateArrays(n, self.dim)
+        self.sound = np.zeros(n)
+        self.velocity_viscous = np.zeros_like(particles.velocity)
+        self.wall_acceleration = np.zeros_like(particles.velocity)
+        self.initial_mass = float(np.sum(particles.mass))
+        self._started = False
+
+    # The integrators see the Simulation as their state.
+    @property
+    def position(self) -> np.ndarray:
+        return self.particles.position
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.particles.velocity
+
+    @property
+    def density(self) -> np.ndarray:
+        return self.particles.density
+
+    @property
+    def kind(self) -> np.ndarray:
+        return self.particles.kind
+
+    # ------------------------------------------------------------------ rates
+    def evaluate(self, _state: object = None) -> None:
+        """Neighbour search, walls, equation of state and the pair loop at the current state."""
+        p = self.particles
+        s = self.scheme
+        outside = self.cells.build(p.position)
+        if outside >= 0:
+            self._raise_outside(outside)
+        n = p.count
+        cell_index, order, cell_start = self.cells.arrays(n)
+        nx, ny, nz = self.grid.shape
+        if self.wall_id == WALLS_DBC:
+            np.maximum(p.density, np.where(p.kind == FLUID, 0.0, s.rho0), out=p.density)
+        update_pressure(p.density, p.kind, p.pressure, self.sound, s.rho0, s.b_coeff, s.gamma,
+                        s.c0)
+        if self.wall_id == WALLS_ADAMI:
+            self._adami_wall_state(
+                p.position, p.velocity, p.density, p.pressure, p.kind, self.wall_acceleration,
+                cell_index, order, cell_start, nx, ny, nz,
+                s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, s.no_slip,
+                self.velocity_viscous,
+            )
+            velocity_viscous = self.velocity_viscous
+        else:
+            velocity_viscous = p.velocity
+        r = self.rates
+        self._fluid_rates(
+            p.position, p.velocity, velocity_viscous, p.density, p.pressure, self.sound,
+            p.mass, p.kind, cell_index, order, cell_start, nx, ny, nz,
+            s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, s.c0, s.alpha, s.nu, s.delta,
+            self.gravity, r.acceleration, r.density_rate, r.xsph_velocity, r.max_mu,
+            r.neighbour_count,
+        )
+        self.evaluations += 1
+
+    def time_step(self) -> float:
+        """Δt from the current rates (or the fixed step)."""
+        s = self.scheme
+        if s.fixed_dt > 0.0:
+            return s.fixed_dt
+        _, amax = max_norms(self.particles.kind, self.particles.velocity, self.rates.acceleration)
+        mu_max = float(np.max(self.rates.max_mu)) if self.particles.count else 0.0
+        return stable_time_step(s.h, s.c0, amax, mu_max, s.nu, s.cfl,
+                                self.viscosity_id == VISCOSITY_LAMINAR)
+
+    # ---------------------------------------------------------------- stepping
+    def start(self) -> None:
+        """Evaluate the rates at the initial state (once, before the first step)."""
+        if not self._started:
+            self.evaluate()
+            self._started = True
+
+    def step(self) -> float:
+        """Advance one time step; returns Δt. Raises InstabilityError when the guard trips."""
+        self.start()
+        s = self.scheme
+        if s.reorder_interval > 0 and self.step_count % s.reorder_interval == 0:
+            self.reorder()
+        dt = self.time_step()
+        if not (dt > 0.0 and math.isfinite(dt)):
+            self._raise_unstable(int(np.argmax(self.rates.max_mu)), "non-finite time step")
+        count_before = int(np.sum(self.rates.neighbour_count, dtype=np.int64))
+        self.integrator.step(self, self.evaluate, dt)
+        self.interactions += count_before * self.integrator.evaluations_per_step
+        self.time += dt
+        self.step_count += 1
+        self.last_dt = dt
+        self.check()
+        return dt
+
+    def advance_to(self, t_end: float, on_step=None) -> None:
+        """Step until the time reaches ``t_end`` (the last step is not shortened, so that a
+        run stopped and resumed takes exactly the steps of an uninterrupted one)."""
+        self.start()
+        while self.time < t_end - 1e-12 * max(1.0, abs(t_end)):
+            self.step()
+            if on_step is not None:
+                on_step(self)
+
+    def reorder(self) -> None:
+        """Sort every per-particle array by cell, for memory locality in the pair loop."""
+        self.cells.build(self.particles.position)
+        order = self.cells.order[: self.particles.count].copy()
+        self.particles.permute(order)
+        self.rates.permute(order)
+        self.integrator.permute(order)
+        self.sound = np.ascontiguousarray(self.sound[order])
+        self.velocity_viscous = np.ascontiguousarray(self.velocity_viscous[order])
+        self.wall_acceleration = np.ascontiguousarray(self.wall_acceleration[order])
+
+    # ------------------------------------------------------------------- guard
+    def check(self) -> None:
+        """The instability guard: NaN, density deviation beyond the bound."""
+        p = self.particles
+        worst, bad = state_check(p.kind, p.position, p.velocity, p.density, self.scheme.rho0)
+        if bad.any():
+            i = int(np.argmax(bad))
+            self._raise_unstable(i, "non-finite position, velocity or density")
+        i = int(np.argmax(worst))
+        if worst[i] > self.scheme.max_density_deviation:
+            self._raise_unstable(
+                i, f"density deviation |ρ/ρ0 − 1| = {worst[i]:.3g} exceeds "
+                f"guard.max_density_deviation = {self.scheme.max_density_deviation}"
+            )
+
+    def likely_cause(self) -> str:
+        s = self.scheme
+        vmax, _ = max_norms(self.particles.kind, self.particles.velocity, self.rates.acceleration)
+        if not math.isfinite(vmax) or vmax > 0.1 * s.c0 * 1.0001:
+            return (f"c0 below 10·U_max (U_max = {vmax:.3g} m/s, c0 = {s.c0:.3g} m/s): raise "
+                    "fluid.c0 or fluid.c0_factor")
+        if s.cfl > 0.4 or s.fixed_dt > 0.0:
+            return (f"dt too large for c0 (time.cfl = {s.cfl}, time.dt = {s.fixed_dt}, last "
+                    f"dt = {self.last_dt:.3g} s, h/c0 = {s.h / s.c0:.3g} s): lower time.cfl")
+        return ("dt too large for c0, or too little dissipation: lower time.cfl, raise "
+                "fluid.alpha or enable fluid.density_diffusion")
+
+    def _raise_unstable(self, index: int, what: str) -> None:
+        p = self.particles
+        pos = [float(x) for x in p.position[index]]
+        cause = self.likely_cause()
+        raise InstabilityError(
+            f"Unstable at step {self.step_count}, t = {self.time:.6g} s: {what}; worst particle "
+            f"{int(p.ident[index])} at {pos}. Likely cause: {cause}.",
+            step=self.step_count, time=self.time, particle=int(p.ident[index]), position=pos,
+            cause=cause,
+        )
+
+    def _raise_outside(self, index: int) -> None:
+        p = self.particles
+        pos = [float(x) for x in p.position[index]]
+        cause = self.likely_cause()
+        raise InstabilityError(
+            f"Particle {int(p.ident[index])} left the domain at step {self.step_count}, "
+            f"t = {self.time:.6g} s, at {pos} (domain {list(self.grid.origin[: self.dim])} to "
+            f"{list(self.grid.upper[: self.dim])}). Likely cause: {cause}.",
+            step=self.step_count, time=self.time, particle=int(p.ident[index]), position=pos,
+            cause=cause,
+        )
+
+    # ------------------------------------------------------------ diagnostics
+    def energies(self) -> tuple[float, float]:
+        """(kinetic, potential) energy of the fluid, J (per metre in 2D)."""
+        p = self.particles
+        fluid = p.kind == FLUID
+        m = p.mass[fluid]
+        kinetic = 0.5 * float(np.sum(m * np.sum(p.velocity[fluid] ** 2, axis=1)))
+        potential = -float(np.sum(m * (p.position[fluid] @ self.gravity)))
+        return kinetic, potential
+
+    def probe_pressure(self, probes: np.ndarray) -> np.ndarray:
+        p = self.particles
+        if probes.size == 0:
+            return np.zeros(0)
+        update_pressure(p.density, p.kind, p.pressure, self.sound, self.scheme.rho0,
+                        self.scheme.b_coeff, self.scheme.gamma, self.scheme.c0)
+        return self._shepard_probe(np.ascontiguousarray(probes, dtype=float), p.position,
+                                   p.pressure, p.mass, p.density, p.kind, self.scheme.h,
+                                   self.alpha_d)
+
+    def max_speed(self) -> float:
+        vmax, _ = max_norms(self.particles.kind, self.particles.velocity, self.rates.acceleration)
+        return float(vmax)
+
+    # ------------------------------------------------------------ checkpoints
+    def checkpoint_state(self) -> tuple[dict, dict, dict]:
+        """(particle arrays, attributes, integrator and rate arrays) for a checkpoint."""
+        extra = {f"rates_{k}": v for k, v in self.rates.arrays().items()}
+        extra.update({f"history_{k}": v for k, v in self.integrator.history().items()})
+        extra["sound"] = self.sound
+        extra["velocity_viscous"] = self.velocity_viscous
+        attrs = {"time": self.time, "step": self.step_count, "last_dt": self.last_dt,
+                 "evaluations": self.evaluations, "interactions": self.interactions,
+                 "integrator": self.integrator.name}
+        return self.particles.arrays(), attrs, extra
+
+    def restore_state(self, arrays: dict, attrs: dict, extra: dict) -> None:
+        """Continue from a checkpoint written by :meth:`checkpoint_state`."""
+        if attrs.get("integrator") != self.integrator.name:
+            raise ValueError(
+                f"the checkpoint was written by the '{attrs.get('integrator')}' integrator; this "
+                f"run uses '{self.integrator.name}'"
+            )
+        self.particles = Particles(**{k: arrays[k] for k in Particles.ARRAY_NAMES})
+        n = self.particles.count
+        self.rates = RateArrays(n, self.dim)
+        for name in RateArrays.NAMES:
+            setattr(self.rates, name, np.array(extra[f"rates_{name}"]))
+        self.integrator.restore(
+            {k[len("history_"):]: v for k, v in extra.items() if k.startswith("history_")}
+        )
+        self.sound = np.array(extra["sound"])
+        self.velocity_viscous = np.array(extra["velocity_viscous"])
+        self.wall_acceleration = np.zeros_like(self.particles.velocity)
+        self.cells = CellList(self.grid, n)
+        self.time = float(attrs["time"])
+        self.step_count = int(attrs["step"])
+        self.last_dt = float(attrs["last_dt"])
+        self.evaluations = int(attrs["evaluations"])
+        self.interactions = int(attrs["interactions"])
+        self._started = True

@@ -1,0 +1,734 @@
+"""Linear-elastic structure on a dolfinx mesh: static, dynamic and modal analyses.
+
+This module and :mod:`structure.domain` are the only ones that touch dolfinx (0.5.2 API).
+
+Problem statement. Find the displacement u in V (P1 or P2 Lagrange, vector valued) with
+u = 0 on the fixed groups (the ``base``) such that for all test functions w
+
+.. math::
+    \\int_\\Omega \\rho\\, \\ddot u \\cdot w \\,dx
+    + \\int_{\\Gamma_w} m_a\\, \\ddot u_\\perp \\cdot w_\\perp \\,ds
+    + \\int_\\Omega \\sigma(u) : \\varepsilon(w) \\,dx
+    = \\int_\\Omega f \\cdot w \\,dx + \\int_{\\Gamma} t \\cdot w \\,ds + \\sum_j F_j \\cdot w(x_j),
+
+    \\varepsilon(u) = \\tfrac12 (\\nabla u + \\nabla u^T), \\qquad
+    \\sigma(u) = 2\\mu\\, \\varepsilon(u) + \\lambda\\, \\mathrm{tr}\\,\\varepsilon(u)\\, I,
+
+with mu = E / (2(1 + nu)) and lambda = E nu / ((1 + nu)(1 - 2 nu)) (plane strain in 2D). The
+optional added-mass term acts on the wetted surface, per unit area m_a, and only on the motion
+perpendicular to the member axis (u_perp = u - (u . e) e). Rayleigh damping is
+C = alpha_R M + beta_R K.
+
+The matrices K and M are assembled once; each analysis factorises (or preconditions) its
+operator once and reuses it: K for static solves, K_eff = c_K K + c_M M for the time stepping,
+(K, M) in SLEPc shift-and-invert for the modes. Loads are PETSc vectors; surface tractions are
+given as numpy arrays on a :class:`~structure.domain.FacetSet`.
+
+References
+----------
+- The DOLFINx linear-elasticity demo (FEniCS/dolfinx ``python/demo/demo_elasticity.py``).
+- Hughes, T. J. R. (2000). *The Finite Element Method*, Dover: chapters 7 and 9.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import ufl
+from dolfinx import fem, geometry, io, la
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from structure.domain import Domain, FacetSet
+from structure.time_schemes import scheme_parameters
+
+#: Named PETSc option sets for the linear solves (``[structure] linear_solver``).
+LINEAR_SOLVERS: dict[str, dict[str, object]] = {
+    # MUMPS LU: exact to round-off, so serial and parallel runs agree to ~1e-12.
+    "direct": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},
+    # CG with smoothed-aggregation AMG on the rigid-body near-nullspace (the dolfinx demo).
+    "iterative": {"ksp_type": "cg", "ksp_rtol": 1e-12, "ksp_max_it": 5000, "pc_type": "gamg",
+                  "pc_gamg_coarse_eq_limit": 1000, "mg_levels_ksp_type": "chebyshev",
+                  "mg_levels_pc_type": "jacobi", "mg_levels_esteig_ksp_type": "cg"},
+}
+
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic linear-elastic material: E (Pa), nu (-), rho (kg/m^3)."""
+
+    youngs_modulus: float
+    poisson_ratio: float
+    density: float
+
+    @property
+    def shear_modulus(self) -> float:
+        """mu = G = E / (2 (1 + nu)), Pa."""
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+    @property
+    def lame_lambda(self) -> float:
+        """lambda = E nu / ((1 + nu)(1 - 2 nu)), Pa."""
+        nu = self.poisson_ratio
+        return self.youngs_modulus * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+
+
+@dataclass
+class ModalResult:
+    """Natural frequencies (Hz, ascending) and mode shapes (max |u| = 1)."""
+
+    frequencies_hz: list[float]
+    modes: list[fem.Function]
+    method: str
+
+
+@dataclass
+class DynamicState:
+    """A checkpoint of the time integrator (for implicit coupling iterations)."""
+
+    time: float
+    displacement: PETSc.Vec
+    velocity: PETSc.Vec
+    acceleration: PETSc.Vec
+    load: PETSc.Vec
+
+
+class ElasticModel:
+    """A clamped linear-elastic body on a :class:`~structure.domain.Domain`.
+
+    Parameters
+    ----------
+    domain
+        Mesh with named groups.
+    material
+        E, nu and rho.
+    degree
+        Lagrange degree of the displacement (1 or 2). It must be at least the geometric
+        degree of the mesh so that rigid motions, and hence the base moment, are exact.
+    fixed
+        Facet groups where u = 0.
+    linear_solver
+        A key of :data:`LINEAR_SOLVERS`.
+    petsc_options
+        Extra PETSc options, overriding the named set (keys without the leading dash).
+    added_mass_per_area
+        Added mass m_a on ``added_mass_group``, kg/m^2, acting on the motion perpendicular to
+        the axis.
+    rayleigh_alpha, rayleigh_beta
+        Rayleigh damping C = alpha M + beta K (1/s and s).
+    axis
+        Member axis e (unit vector); by default the inward normal of the first fixed group.
+    """
+
+    def __init__(
+        self,
+        domain: Domain,
+        material: Material,
+        degree: int = 2,
+        *,
+        fixed: tuple[str, ...] = ("base",),
+        linear_solver: str = "direct",
+        petsc_options: dict | None = None,
+        added_mass_per_area: float = 0.0,
+        added_mass_group: str = "wetted_surface",
+        rayleigh_alpha: float = 0.0,
+        rayleigh_beta: float = 0.0,
+        axis=None,
+    ):
+        if degree < domain.geometry_degree:
+            raise ValueError(f"element degree {degree} is below the mesh's geometric degree "
+                             f"{domain.geometry_degree}")
+        if linear_solver not in LINEAR_SOLVERS:
+            raise ValueError(f"unknown linear_solver {linear_solver!r}; known: "
+                             f"{', '.join(LINEAR_SOLVERS)}")
+        self.domain = domain
+        self.material = material
+        self.degree = degree
+        self.comm: MPI.Comm = domain.comm
+        self.rayleigh = (float(rayleigh_alpha), float(rayleigh_beta))
+        self.solver_options = {**LINEAR_SOLVERS[linear_solver], **(petsc_options or {})}
+        self._linear_solver = linear_solver
+        self._facet_sets: dict[str, FacetSet] = {}
+        self._ksps: dict[str, PETSc.KSP] = {}
+        self._matrices: dict[str, PETSc.Mat] = {}
+
+        mesh = domain.mesh
+        self.gdim = gdim = mesh.geometry.dim
+        fdim = mesh.topology.dim - 1
+        self.V = V = fem.VectorFunctionSpace(mesh, ("CG", degree))
+        self.u = fem.Function(V, name="displacement")
+
+        # -- boundary conditions: clamped fixed groups ------------------------------------------
+        self.fixed = tuple(fixed)
+        fixed_facets = np.unique(np.concatenate([domain.facets(g) for g in fixed]))
+        self._fixed_blocks = fem.locate_dofs_topological(V, fdim, fixed_facets)
+        self.bcs = [fem.dirichletbc(np.zeros(gdim, dtype=PETSc.ScalarType),
+                                    self._fixed_blocks, V)]
+        base = self.facet_set(fixed[0])
+        self.base_centre = base.mean_point()
+        self.axis = (-base.mean_normal() if axis is None
+                     else np.asarray(axis, dtype=float) / np.linalg.norm(axis))
+
+        # -- forms --------------------------------------------------------------------------------
+        u, w = ufl.TrialFunction(V), ufl.TestFunction(V)
+        mu = fem.Constant(mesh, PETSc.ScalarType(material.shear_modulus))
+        lmbda = fem.Constant(mesh, PETSc.ScalarType(material.lame_lambda))
+        rho = fem.Constant(mesh, PETSc.ScalarType(material.density))
+        self._mu, self._lambda = mu, lmbda
+        e = ufl.as_vector([float(c) for c in self.axis[:gdim]])
+        self._axis_ufl = e
+
+        def epsilon(v):
+            return ufl.sym(ufl.grad(v))
+
+        def sigma(v):
+            return 2.0 * mu * epsilon(v) + lmbda * ufl.tr(epsilon(v)) * ufl.Identity(gdim)
+
+        def perpendicular(v):
+            return v - ufl.dot(v, e) * e
+
+        self._sigma = sigma
+        self.added_mass_per_area = float(added_mass_per_area)
+        m_a = fem.Constant(mesh, PETSc.ScalarType(self.added_mass_per_area))
+        wet_tag = domain.groups.get(added_mass_group, (fdim, -1))[1]
+        ds = ufl.Measure("ds", domain=mesh, subdomain_data=domain.facet_tags)
+
+        def mass(a, v):
+            return rho * ufl.inner(a, v) * ufl.dx + \
+                m_a * ufl.inner(perpendicular(a), perpendicular(v)) * ds(wet_tag)
+
+        self._stiffness_form = fem.form(ufl.inner(sigma(u), epsilon(w)) * ufl.dx)
+        self._mass_form = fem.form(mass(u, w))
+        # Internal force K u + M a + C v = K (u + beta v) + M (a + alpha v), for reactions.
+        self._u_bar = fem.Function(V)
+        self._a_bar = fem.Function(V)
+        self._internal_form = fem.form(
+            ufl.inner(sigma(self._u_bar), epsilon(w)) * ufl.dx + mass(self._a_bar, w))
+        self._body_force = fem.Constant(mesh, np.zeros(gdim, dtype=PETSc.ScalarType))
+        self._body_form = fem.form(ufl.inner(self._body_force, w) * ufl.dx)
+
+        index_map = V.dofmap.index_map
+        self._bs = V.dofmap.index_map_bs
+        self._num_owned_blocks = index_map.size_local
+        self._num_local_entries = (index_map.size_local + index_map.num_ghosts) * self._bs
+        coords = V.tabulate_dof_coordinates()[: index_map.size_local]
+        self._lever = coords - self.base_centre  # (owned blocks, 3)
+        owned_fixed = self._fixed_blocks[self._fixed_blocks < index_map.size_local]
+        self._owned_fixed_blocks = owned_fixed
+        self._tree = geometry.BoundingBoxTree(mesh, mesh.topology.dim)
+        self._stress_outputs = None
+
+    # -- sizes ------------------------------------------------------------------------------------
+    @property
+    def num_dofs(self) -> int:
+        """Number of displacement unknowns over all ranks."""
+        return self.V.dofmap.index_map.size_global * self._bs
+
+    @property
+    def num_cells(self) -> int:
+        return self.domain.num_cells
+
+    def facet_set(self, name: str) -> FacetSet:
+        """The (cached) ordered :class:`FacetSet` of facet group ``name``."""
+        if name not in self._facet_sets:
+            self._facet_sets[name] = FacetSet(self.domain, name, self.V)
+        return self._facet_sets[name]
+
+    # -- loads ------------------------------------------------------------------------------------
+    def zero_load(self) -> PETSc.Vec:
+        """A zero load vector (ghosted PETSc vector on the displacement dofs)."""
+        vec = la.create_petsc_vector(self.V.dofmap.index_map, self._bs)
+        vec.set(0.0)
+        return vec
+
+    def _finish(self, vec: PETSc.Vec) -> PETSc.Vec:
+        vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        return vec
+
+    def traction_load(self, group: str, traction: np.ndarray) -> PETSc.Vec:
+        """Consistent nodal forces of a traction on the *local* facets of ``group``.
+
+        ``traction`` is (num_local, 3) per facet or (num_local, nq, 3) per quadrature point,
+        in the order of ``facet_set(group)`` on this rank (Pa).
+        """
+        vec = self.zero_load()
+        values = self.facet_set(group).nodal_forces(traction, self._num_local_entries)
+        with vec.localForm() as local:
+            local.array[:] += values
+        return self._finish(vec)
+
+    def traction_load_global(self, group: str, traction: np.ndarray | None,
+                             root: int = 0) -> PETSc.Vec:
+        """As :meth:`traction_load`, from an array in *global* facet order on rank ``root``."""
+        return self.traction_load(group, self.facet_set(group).distribute(traction, root))
+
+    def body_load(self, force_density) -> PETSc.Vec:
+        """Nodal forces of a uniform body force f (N/m^3), e.g. rho g for self-weight."""
+        self._body_force.value[:] = np.asarray(force_density, dtype=float)[: self.gdim]
+        vec = fem.petsc.assemble_vector(self._body_form)
+        return self._finish(vec)
+
+    def gravity_load(self, gravity) -> PETSc.Vec:
+        """Self-weight rho g for an acceleration of gravity g (m/s^2, vector)."""
+        return self.body_load(self.material.density * np.asarray(gravity, dtype=float))
+
+    def nodal_load(self, points: np.ndarray, forces: np.ndarray) -> PETSc.Vec:
+        """Point forces F_j (N) applied at the dof node nearest to each point x_j (m)."""
+        vec = self.zero_load()
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        forces = np.atleast_2d(np.asarray(forces, dtype=float))
+        coords = self._lever + self.base_centre
+        array = vec.getArray()  # owned part
+        for point, force in zip(points, forces, strict=True):
+            distance = np.linalg.norm(coords - point, axis=1)
+            best = int(np.argmin(distance)) if len(distance) else -1
+            mine = (distance[best] if best >= 0 else np.inf, self.comm.rank)
+            winner = self.comm.allreduce(mine, op=MPI.MIN)
+            if winner[1] == self.comm.rank:
+                array[best * self._bs:(best + 1) * self._bs] += force[: self._bs]
+        vec.setArray(array)
+        vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        return vec
+
+    # -- matrices and solvers -----------------------------------------------------------------
+    def stiffness_matrix(self) -> PETSc.Mat:
+        """K with the clamped rows and columns replaced by the identity (assembled once)."""
+        if "K" not in self._matrices:
+            K = fem.petsc.assemble_matrix(self._stiffness_form, bcs=self.bcs, diagonal=1.0)
+            K.assemble()
+            self._matrices["K"] = K
+        return self._matrices["K"]
+
+    def mass_matrix(self, diagonal: float = 0.0) -> PETSc.Mat:
+        """M with clamped rows and columns zeroed and ``diagonal`` on their diagonal."""
+        key = f"M{diagonal}"
+        if key not in self._matrices:
+            M = fem.petsc.assemble_matrix(self._mass_form, bcs=self.bcs, diagonal=diagonal)
+            M.assemble()
+            self._matrices[key] = M
+        return self._matrices[key]
+
+    def _rigid_body_modes(self) -> PETSc.NullSpace:
+        """Translations and rotations as the near-nullspace for GAMG."""
+        x = self._lever
+        n, bs = self._num_owned_blocks, self._bs
+        modes = []
+        if self.gdim == 3:
+            columns = [(0, None), (1, None), (2, None),
+                       ((0, 1, -1), (1, 0, 1)), ((1, 2, -1), (2, 1, 1)), ((2, 0, -1), (0, 2, 1))]
+        else:
+            columns = [(0, None), (1, None), ((0, 1, -1), (1, 0, 1))]
+        for spec in columns:
+            vec = self.zero_load()
+            array = np.zeros((n, bs))
+            if spec[1] is None:
+                array[:, spec[0]] = 1.0
+            else:
+                (c1, x1, s1), (c2, x2, s2) = spec
+                array[:, c1] = s1 * x[:, x1]
+                array[:, c2] = s2 * x[:, x2]
+            vec.setArray(array.ravel())
+            modes.append(vec)
+        la.orthonormalize(modes)
+        return PETSc.NullSpace().create(vectors=modes, comm=self.comm)
+
+    def make_solver(self, operator: PETSc.Mat, name: str) -> PETSc.KSP:
+        """A KSP for ``operator`` with this model's PETSc options (prefix ``structure_<name>_``)."""
+        prefix = f"structure_{name}_{id(self)}_"
+        options = PETSc.Options()
+        for key, value in self.solver_options.items():
+            options[prefix + key] = value
+        if self.solver_options.get("pc_type") == "gamg":
+            operator.setNearNullSpace(self._rigid_body_modes())
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOperators(operator)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setFromOptions()
+        ksp.setUp()
+        return ksp
+
+    def _solver(self, name: str, operator_factory) -> PETSc.KSP:
+        if name not in self._ksps:
+            self._ksps[name] = self.make_solver(operator_factory(), name)
+        return self._ksps[name]
+
+    def solver_info(self) -> dict:
+        """PETSc names of the static solver (KSP, PC and factorisation package)."""
+        ksp = self._solver("static", self.stiffness_matrix)
+        pc = ksp.getPC()
+        info = {"ksp": ksp.getType(), "pc": pc.getType(), "options": self._linear_solver}
+        if pc.getType() in ("lu", "cholesky"):
+            info["factor_package"] = pc.getFactorSolverType()
+        return info
+
+    def apply_bc(self, rhs: PETSc.Vec) -> PETSc.Vec:
+        """Zero the clamped entries of a right-hand side (homogeneous Dirichlet)."""
+        fem.petsc.set_bc(rhs, self.bcs)
+        return rhs
+
+    # -- analyses -----------------------------------------------------------------------------
+    def solve_static(self, load: PETSc.Vec) -> fem.Function:
+        """Solve K u = F; the result is stored in (and returned as) :attr:`u`."""
+        ksp = self._solver("static", self.stiffness_matrix)
+        rhs = self.apply_bc(load.copy())
+        ksp.solve(rhs, self.u.vector)
+        self._check(ksp, "static")
+        self.u.x.scatter_forward()
+        rhs.destroy()
+        return self.u
+
+    @staticmethod
+    def _check(ksp: PETSc.KSP, name: str) -> None:
+        if ksp.getConvergedReason() < 0:
+            raise RuntimeError(f"{name} solve did not converge: reason "
+                               f"{ksp.getConvergedReason()}, {ksp.getIterationNumber()} its")
+
+    def modal(self, num_modes: int, tolerance: float = 1e-10) -> ModalResult:
+        """Lowest natural frequencies from K x = omega^2 M x (SLEPc, shift-and-invert at 0).
+
+        Clamped dofs carry K_ii = 1 and M_ii = 0, so their eigenvalues are infinite and never
+        selected. The shift-and-invert solve is MUMPS LU.
+        """
+        from slepc4py import SLEPc
+
+        eps = SLEPc.EPS().create(self.comm)
+        eps.setOperators(self.stiffness_matrix(), self.mass_matrix(0.0))
+        eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
+        eps.setDimensions(num_modes)
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+        eps.setTarget(0.0)
+        eps.setTolerances(tolerance, 500)
+        st = eps.getST()
+        st.setType(SLEPc.ST.Type.SINVERT)
+        st.setShift(0.0)
+        st_ksp = st.getKSP()
+        st_ksp.setType("preonly")
+        st_ksp.getPC().setType("lu")
+        st_ksp.getPC().setFactorSolverType("mumps")
+        eps.setFromOptions()
+        eps.solve()
+        pairs = []
+        for i in range(min(eps.getConverged(), num_modes)):
+            vector = self.stiffness_matrix().createVecRight()
+            eigenvalue = eps.getEigenpair(i, vector).real
+            pairs.append((eigenvalue, vector))
+        pairs.sort(key=lambda p: p[0])
+        frequencies, modes = [], []
+        for eigenvalue, vector in pairs:
+            frequencies.append(float(np.sqrt(max(eigenvalue, 0.0)) / (2.0 * np.pi)))
+            mode = fem.Function(self.V, name="mode_shape")
+            vector.scale(1.0 / vector.norm(PETSc.NormType.NORM_INFINITY))
+            vector.copy(mode.vector)
+            mode.x.scatter_forward()
+            modes.append(mode)
+            vector.destroy()
+        eps.destroy()
+        return ModalResult(frequencies, modes, "SLEPc Krylov-Schur, shift-and-invert (MUMPS)")
+
+    def dynamic(self, dt: float, scheme: str = "newmark",
+                rho_infinity: float = 1.0) -> DynamicSolver:
+        """A time integrator with its effective operator assembled and factorised once."""
+        return DynamicSolver(self, dt, scheme, rho_infinity)
+
+    # -- post-processing ----------------------------------------------------------------------
+    def _owned_blocks(self, vec: PETSc.Vec) -> np.ndarray:
+        return vec.getArray(readonly=True).reshape(-1, self._bs)
+
+    def _pad3(self, array: np.ndarray) -> np.ndarray:
+        if array.shape[-1] == 3:
+            return array
+        out = np.zeros(array.shape[:-1] + (3,))
+        out[..., : array.shape[-1]] = array
+        return out
+
+    def resultant(self, load: PETSc.Vec) -> tuple[np.ndarray, np.ndarray]:
+        """Total force (N) and moment about the base centre (N m) of a load vector."""
+        forces = self._pad3(self._owned_blocks(load))
+        force = self.comm.allreduce(forces.sum(axis=0), op=MPI.SUM)
+        moment = self.comm.allreduce(np.cross(self._lever, forces).sum(axis=0), op=MPI.SUM)
+        return force, moment
+
+    def base_reaction(self, load: PETSc.Vec, velocity: fem.Function | None = None,
+                      acceleration: fem.Function | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Force (N) and moment about the base centre (N m) transmitted to the supports.
+
+        For the current displacement :attr:`u` the nodal residual at the clamped dofs is
+        r = F - (K u + C v + M a); its sum over those dofs is what the structure pushes into
+        its foundation. In static equilibrium it equals the resultant of the applied load.
+        (The support's reaction *on* the structure is its negative.)
+        """
+        alpha, beta = self.rayleigh
+        self.u.vector.copy(self._u_bar.vector)
+        self._a_bar.vector.set(0.0)
+        if velocity is not None and beta != 0.0:
+            self._u_bar.vector.axpy(beta, velocity.vector)
+        if acceleration is not None:
+            self._a_bar.vector.axpy(1.0, acceleration.vector)
+        if velocity is not None and alpha != 0.0:
+            self._a_bar.vector.axpy(alpha, velocity.vector)
+        for f in (self._u_bar, self._a_bar):
+            f.x.scatter_forward()
+        internal = fem.petsc.assemble_vector(self._internal_form)
+        internal.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        residual = self._owned_blocks(load) - self._owned_blocks(internal)
+        internal.destroy()
+        rows = self._owned_fixed_blocks
+        forces = self._pad3(residual[rows])
+        force = self.comm.allreduce(forces.sum(axis=0), op=MPI.SUM)
+        moment = self.comm.allreduce(np.cross(self._lever[rows], forces).sum(axis=0),
+                                     op=MPI.SUM)
+        return force, moment
+
+    def point_locator(self, points: np.ndarray) -> PointEvaluator:
+        """A reusable evaluator of functions of V at fixed physical points."""
+        return PointEvaluator(self, points)
+
+    def stress_fields(self) -> tuple[fem.Function, fem.Function, fem.Function]:
+        """von Mises stress, shear stress magnitude and shear traction of :attr:`u` (DG0).
+
+        .. math::
+            \\sigma_{vM} = \\sqrt{\\tfrac32\\, s : s},\\quad s = \\sigma - \\tfrac13 \\mathrm{tr}
+            \\,\\sigma\\, I; \\qquad
+            \\boldsymbol\\tau = \\sigma e - (e \\cdot \\sigma e)\\, e, \\quad \\tau = |\\boldsymbol\\tau|
+
+        tau is the transverse shear stress on cross-sections normal to the member axis e
+        (for the vertical pier: sqrt(sigma_xz^2 + sigma_yz^2)). In 2D (plane strain) sigma_zz
+        = lambda tr(epsilon) enters the von Mises stress.
+        """
+        if self._stress_outputs is None:
+            mesh = self.domain.mesh
+            Q = fem.FunctionSpace(mesh, ("DG", 0))
+            W = fem.VectorFunctionSpace(mesh, ("DG", 0))
+            stress = self._sigma(self.u)
+            if self.gdim == 2:
+                zz = self._lambda * ufl.tr(ufl.sym(ufl.grad(self.u)))
+                full = ufl.as_matrix([[stress[0, 0], stress[0, 1], 0],
+                                      [stress[1, 0], stress[1, 1], 0], [0, 0, zz]])
+            else:
+                full = stress
+            deviator = full - ufl.tr(full) / 3.0 * ufl.Identity(3)
+            von_mises = ufl.sqrt(1.5 * ufl.inner(deviator, deviator))
+            e = self._axis_ufl
+            traction = ufl.dot(stress, e)
+            shear_vector = traction - ufl.dot(traction, e) * e
+            points = Q.element.interpolation_points
+            points = points() if callable(points) else points
+            outputs = []
+            for space, expr, name in ((Q, von_mises, "von_mises_stress"),
+                                      (Q, ufl.sqrt(ufl.dot(shear_vector, shear_vector)),
+                                       "shear_stress"),
+                                      (W, shear_vector, "shear_traction")):
+                outputs.append((fem.Function(space, name=name), fem.Expression(expr, points)))
+            self._stress_outputs = outputs
+        for function, expression in self._stress_outputs:
+            function.interpolate(expression)
+        return tuple(f for f, _ in self._stress_outputs)
+
+    def max_abs(self, function: fem.Function) -> float:
+        """Largest |value| of a function's owned dofs over all ranks."""
+        return float(function.vector.norm(PETSc.NormType.NORM_INFINITY))
+
+    def writer(self, path: str | Path) -> FieldWriter:
+        """An XDMF writer of the displacement and stress fields (see :class:`FieldWriter`)."""
+        return FieldWriter(self, path)
+
+
+class PointEvaluator:
+    """Evaluate functions at fixed points on all ranks (cells located once)."""
+
+    def __init__(self, model: ElasticModel, points: np.ndarray):
+        mesh = model.domain.mesh
+        self.comm = model.comm
+        self.points = np.atleast_2d(np.asarray(points, dtype=float))
+        candidates = geometry.compute_collisions(model._tree, self.points)
+        colliding = geometry.compute_colliding_cells(mesh, candidates, self.points)
+        self._found = [i for i in range(len(self.points)) if len(colliding.links(i)) > 0]
+        self._cells = [colliding.links(i)[0] for i in self._found]
+        found_anywhere = self.comm.allreduce(
+            np.isin(np.arange(len(self.points)), self._found).astype(int), op=MPI.SUM)
+        if np.any(found_anywhere == 0):
+            missing = self.points[found_anywhere == 0]
+            raise ValueError(f"points outside the mesh: {missing.tolist()}")
+
+    def __call__(self, function: fem.Function) -> np.ndarray:
+        """Values (n_points, 3) on every rank (zero-padded in 2D)."""
+        bs = function.function_space.dofmap.index_map_bs
+        values = np.zeros((len(self.points), 3))
+        owner = np.full(len(self.points), self.comm.size)
+        if self._found:
+            local = function.eval(self.points[self._found], np.asarray(self._cells, np.int32))
+            values[self._found, :bs] = np.asarray(local).reshape(len(self._found), bs)
+            owner[self._found] = self.comm.rank
+        # A point on a partition boundary is found by several ranks: take the lowest one.
+        first = self.comm.allreduce(owner, op=MPI.MIN)
+        values[first != self.comm.rank] = 0.0
+        return self.comm.allreduce(values, op=MPI.SUM)
+
+
+class DynamicSolver:
+    """Generalised-alpha / Newmark integration of M a + C v + K u = F(t).
+
+    The effective operator
+
+    .. math::
+        K_{eff} = \\Big[\\frac{1-\\alpha_m}{\\beta\\Delta t^2}
+                  + \\frac{(1-\\alpha_f)\\gamma}{\\beta\\Delta t}\\alpha_R\\Big] M
+                + \\Big[(1-\\alpha_f) + \\frac{(1-\\alpha_f)\\gamma}{\\beta\\Delta t}\\beta_R\\Big] K
+
+    is built and factorised once; a step costs two matrix-vector products and one
+    back-substitution. See :mod:`structure.time_schemes` for the scheme.
+    """
+
+    def __init__(self, model: ElasticModel, dt: float, scheme: str = "newmark",
+                 rho_infinity: float = 1.0):
+        self.model = model
+        self.dt = float(dt)
+        self.parameters = p = scheme_parameters(scheme, rho_infinity)
+        self.scheme = scheme
+        alpha_r, beta_r = model.rayleigh
+        gamma_over = (1.0 - p.alpha_f) * p.gamma / (p.beta * dt)
+        c_mass = (1.0 - p.alpha_m) / (p.beta * dt**2) + gamma_over * alpha_r
+        c_stiff = (1.0 - p.alpha_f) + gamma_over * beta_r
+        self._K = model.stiffness_matrix()
+        self._M = model.mass_matrix(0.0)
+        operator = self._K.copy()
+        operator.scale(c_stiff)
+        operator.axpy(c_mass, self._M, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        start = time.perf_counter()
+        self._ksp = model.make_solver(operator, f"dynamic_{scheme}")
+        self.setup_time = time.perf_counter() - start
+        self.u = model.u
+        self.v = fem.Function(model.V, name="velocity")
+        self.a = fem.Function(model.V, name="acceleration")
+        for f in (self.u, self.v, self.a):
+            f.vector.set(0.0)
+        self.t = 0.0
+        self._load = model.zero_load()
+        self._rhs = model.zero_load()
+        self._work_m = model.zero_load()
+        self._work_k = model.zero_load()
+
+    def initialize(self, load: PETSc.Vec, t: float = 0.0) -> None:
+        """Start at rest (u = v = 0) at time t under ``load``; a_0 solves M a_0 = F_0."""
+        self.t = float(t)
+        for f in (self.u, self.v):
+            f.vector.set(0.0)
+        load.copy(self._load)
+        mass_ksp = self.model._solver("mass", lambda: self.model.mass_matrix(1.0))
+        rhs = self.model.apply_bc(load.copy())
+        mass_ksp.solve(rhs, self.a.vector)
+        self.model._check(mass_ksp, "initial acceleration")
+        rhs.destroy()
+        for f in (self.u, self.v, self.a):
+            f.x.scatter_forward()
+
+    def step(self, load: PETSc.Vec) -> None:
+        """Advance one step to t + dt with the load F(t + dt)."""
+        p, dt = self.parameters, self.dt
+        alpha_r, beta_r = self.model.rayleigh
+        u, v, a = self.u.vector, self.v.vector, self.a.vector
+        c1, c2, c3 = 1.0 / (p.beta * dt**2), 1.0 / (p.beta * dt), 0.5 / p.beta - 1.0
+        # m_vec = (1-am)(c1 u + c2 v + c3 a) - am a
+        m_vec = self._work_m
+        m_vec.set(0.0)
+        m_vec.maxpy([(1 - p.alpha_m) * c1, (1 - p.alpha_m) * c2,
+                     (1 - p.alpha_m) * c3 - p.alpha_m], [u, v, a])
+        # c_vec = (1-af)(g/(b dt) u + (g/b - 1) v + dt (g/(2b) - 1) a) - af v
+        c_vec = self._work_k
+        c_vec.set(0.0)
+        c_vec.maxpy([(1 - p.alpha_f) * p.gamma / (p.beta * dt),
+                     (1 - p.alpha_f) * (p.gamma / p.beta - 1.0) - p.alpha_f,
+                     (1 - p.alpha_f) * dt * (0.5 * p.gamma / p.beta - 1.0)], [u, v, a])
+        rhs = self._rhs
+        # rhs = (1-af) F_{n+1} + af F_n + M (m_vec + aR c_vec) + K (bR c_vec - af u)
+        load.copy(rhs)
+        rhs.scale(1.0 - p.alpha_f)
+        rhs.axpy(p.alpha_f, self._load)
+        m_vec.axpy(alpha_r, c_vec)
+        self._M.multAdd(m_vec, rhs, rhs)
+        c_vec.scale(beta_r)
+        c_vec.axpy(-p.alpha_f, u)
+        self._K.multAdd(c_vec, rhs, rhs)
+        self.model.apply_bc(rhs)
+        # New displacement into m_vec's storage, then update a and v.
+        u_new = self._work_m
+        self._ksp.solve(rhs, u_new)
+        self.model._check(self._ksp, "dynamic")
+        # a_{n+1} = c1 (u_{n+1} - u_n) - c2 v_n - c3 a_n
+        a_new = self._work_k
+        a_new.set(0.0)
+        a_new.maxpy([c1, -c1, -c2, -c3], [u_new, u, v, a])
+        # v_{n+1} = v_n + dt ((1 - gamma) a_n + gamma a_{n+1})
+        v.axpy(dt * (1.0 - p.gamma), a)
+        v.axpy(dt * p.gamma, a_new)
+        u_new.copy(u)
+        a_new.copy(a)
+        load.copy(self._load)
+        for f in (self.u, self.v, self.a):
+            f.x.scatter_forward()
+        self.t += dt
+
+    def base_reaction(self) -> tuple[np.ndarray, np.ndarray]:
+        """Force and moment transmitted to the supports at the current time (see
+        :meth:`ElasticModel.base_reaction`), inertia and damping included."""
+        return self.model.base_reaction(self._load, self.v, self.a)
+
+    def checkpoint(self) -> DynamicState:
+        """Copy of the state, to repeat a coupling window."""
+        return DynamicState(self.t, self.u.vector.copy(), self.v.vector.copy(),
+                            self.a.vector.copy(), self._load.copy())
+
+    def restore(self, state: DynamicState) -> None:
+        """Return to a :meth:`checkpoint`."""
+        self.t = state.time
+        state.displacement.copy(self.u.vector)
+        state.velocity.copy(self.v.vector)
+        state.acceleration.copy(self.a.vector)
+        state.load.copy(self._load)
+        for f in (self.u, self.v, self.a):
+            f.x.scatter_forward()
+
+
+class FieldWriter:
+    """XDMF (+ HDF5) file with ``displacement``, ``von_mises_stress``, ``shear_stress`` and
+    ``shear_traction`` at each written time; opens in ParaView (Xdmf3 reader).
+
+    Collective: every rank must call :meth:`write`.
+    """
+
+    def __init__(self, model: ElasticModel, path: str | Path):
+        self.model = model
+        mesh = model.domain.mesh
+        self._file = io.XDMFFile(model.comm, str(path), "w")
+        self._file.write_mesh(mesh)
+        # XDMF needs nodal data of the mesh's geometric degree.
+        if model.degree == model.domain.geometry_degree:
+            self._output = None
+        else:
+            space = fem.VectorFunctionSpace(mesh, ("CG", model.domain.geometry_degree))
+            self._output = fem.Function(space, name="displacement")
+
+    def write(self, t: float) -> None:
+        displacement = self.model.u
+        if self._output is not None:
+            self._output.interpolate(displacement)
+            displacement = self._output
+        self._file.write_function(displacement, t)
+        for field in self.model.stress_fields():
+            self._file.write_function(field, t)
+
+    def write_function(self, function: fem.Function, t: float) -> None:
+        self._file.write_function(function, t)
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> FieldWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
