@@ -76,7 +76,16 @@ class Monitor:
             self.probe_series = CsvSeries(out_dir / "probes.csv", ["t", *names],
                                           resume_time=resume_time)
 
+    last_sample_time = -math.inf
+
     def sample(self, sim: Simulation) -> None:
+        """Append one row to each series; a second call at the same time does nothing."""
+        if sim.time <= self.last_sample_time:
+            return
+        self.last_sample_time = sim.time
+        self._sample(sim)
+
+    def _sample(self, sim: Simulation) -> None:
         kinetic, potential = sim.energies()
         self.energies.append([sim.time, kinetic, potential, kinetic + potential])
         if self.probe_series is not None:
@@ -132,8 +141,8 @@ class HydrostaticMonitor(Monitor):
         self.speed = CsvSeries(out_dir / "max_speed.csv", ["t", "max_speed_m_s"],
                                resume_time=resume_time)
 
-    def sample(self, sim: Simulation) -> None:
-        super().sample(sim)
+    def _sample(self, sim: Simulation) -> None:
+        super()._sample(sim)
         self.speed.append([sim.time, sim.max_speed()])
 
     def close(self) -> None:
@@ -179,8 +188,8 @@ class DamBreakMonitor(Monitor):
     def dimensionless_time(self, t: float) -> float:
         return t * math.sqrt(2.0 * self.cfg.fluid.gravity / self.column_width)
 
-    def sample(self, sim: Simulation) -> None:
-        super().sample(sim)
+    def _sample(self, sim: Simulation) -> None:
+        super()._sample(sim)
         z = (surge_front_position(sim) - self.left) / self.column_width
         self.front.append([self.dimensionless_time(sim.time), z])
 
@@ -204,14 +213,16 @@ class DamBreakMonitor(Monitor):
         front = _read_csv(self.out_dir / "surge_front.csv")
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.plot(front["T"], front["Z"], "-", label=f"sphfsi ({self.cfg.time.integrator})")
-        for name, marker in ((MARTIN_MOYCE_SERIES, "o"), ("mm_a1.125in", "s")):
+        for name, marker, label in ((MARTIN_MOYCE_SERIES, "o", "a = 2.25 in"),
+                                    ("mm_a1.125in", "s", "a = 1.125 in")):
             ref = read_reference_series(name)
-            ax.plot(ref[:, 0], ref[:, 1], marker, mfc="none", label=f"Martin & Moyce {name[5:]}")
+            ax.plot(ref[:, 0], ref[:, 1], marker, mfc="none", label=f"Martin & Moyce, {label}")
         ax.axvline(self.cfg.metrics.front_t_max, color="0.7", lw=0.8)
         ax.set_xlabel("T = t·sqrt(2g/a)")
         ax.set_ylabel("Z = x_front / a")
-        ax.set_xlim(0, max(float(front["T"][-1]), 1.0))
-        ax.set_ylim(0, None)
+        t_last = max(float(front["T"][-1]), 1.0)
+        ax.set_xlim(0, t_last)
+        ax.set_ylim(0, 1.2 * float(np.max(front["Z"])))
         ax.legend()
         ax.set_title(f"{self.cfg.case.name}: surge front")
         paths.append(_save(fig, self.out_dir / "surge_front.png", plt))

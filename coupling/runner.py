@@ -18,7 +18,13 @@ import numpy as np
 
 from coupling.config import CaseConfig
 from coupling.monitors import make_monitor
-from coupling.output import SnapshotWriter, provenance, read_checkpoint, write_checkpoint, write_json
+from coupling.output import (
+    SnapshotWriter,
+    provenance,
+    read_checkpoint,
+    write_checkpoint,
+    write_json,
+)
 from coupling.progress import Progress
 from fluid.geometry import build_tank
 from fluid.simulation import InstabilityError, SchemeParameters, Simulation
@@ -40,6 +46,7 @@ def scheme_from_config(cfg: CaseConfig) -> SchemeParameters:
         verlet_euler_interval=cfg.time.verlet_euler_interval,
         reorder_interval=cfg.run.reorder_interval,
         max_density_deviation=cfg.guard.max_density_deviation,
+        reference_speed=math.sqrt(2.0 * f.gravity * cfg.water_height),
     )
 
 

@@ -85,12 +85,24 @@ def hydrostatic_density_difference(
 ) -> float:
     r"""Hydrostatic density difference ρ^H_ba of Fourtakas et al. (2019), eq. 8.
 
-    .. math:: ρ^H_{ba} = ρ_0\left[\left(1 - \frac{ρ_0\, g·x_{ab}}{B}\right)^{1/γ} - 1\right]
+    .. math:: ρ^H_{ba} = ρ_0\left[(1 + x)^{1/γ} - 1\right],\qquad x = -\frac{ρ_0\, g·x_{ab}}{B}
 
-    With gravity (0, -g) this is ρ0[(1 + ρ0 g z_ab / B)^{1/γ} − 1], z_ab = z_a − z_b: the
-    density that b has in excess of a in a fluid at hydrostatic rest.
+    With gravity (0, -g), x = ρ0 g z_ab / B, z_ab = z_a − z_b: the density that b has in excess
+    of a in a fluid at hydrostatic rest.
+
+    Inside a kernel support |x| ≤ 2γ g h / c0², which is below 1e-3 for any weakly compressible
+    set-up, so the power is evaluated by its Taylor series to fourth order (relative error
+    below 0.2·x⁴, i.e. round-off): a power per pair would cost about a third of the pair loop.
+    Beyond |x| = 0.05 the exact power is used.
     """
-    return rho0 * ((1.0 - rho0 * gdotx / b_coeff) ** (1.0 / gamma) - 1.0)
+    x = -rho0 * gdotx / b_coeff
+    if abs(x) > 0.05:
+        return rho0 * ((1.0 + x) ** (1.0 / gamma) - 1.0)
+    e = 1.0 / gamma
+    c2 = e * (e - 1.0) / 2.0
+    c3 = c2 * (e - 2.0) / 3.0
+    c4 = c3 * (e - 3.0) / 4.0
+    return rho0 * x * (e + x * (c2 + x * (c3 + x * c4)))
 
 
 @njit(cache=True, inline="always")

@@ -4,7 +4,8 @@ Each loop is a gather over the cell list (see :mod:`fluid.neighbours`): particle
 neighbours b in a fixed order, so the result does not depend on the thread count.
 
 The loops here are templates: plain functions that read the physics switches (``KERNEL_ID``,
-``VISCOSITY_ID``, ``DIFFUSION_ID``, ``XSPH_ON``, ``DBC_WALLS``) as module constants. The
+``VISCOSITY_ID``, ``DIFFUSION_ID``, ``XSPH_ON``, ``DBC_WALLS``) and the dimension ``DIM`` as
+module constants. The
 ``*_kernel`` getters compile one specialisation per combination with :mod:`fluid.specialise`,
 in which the switched-off terms do not exist.
 
@@ -52,7 +53,7 @@ WALL_IDS = {"dbc": WALLS_DBC, "adami": WALLS_ADAMI}
 
 
 def fluid_rates(
-    position, velocity, velocity_viscous, density, pressure, sound, mass, kind,
+    active, position, velocity, velocity_viscous, density, pressure, sound, mass, kind,
     cell_index, order, cell_start, nx, ny, nz,
     h, alpha_d, rho0, b_coeff, gamma, c0, alpha, nu, delta, gravity,
     acceleration, density_rate, xsph_velocity, max_mu, neighbour_count,
@@ -70,22 +71,17 @@ def fluid_rates(
     Boundary particles get a density rate only with DBC walls (Crespo et al. 2007), from their
     fluid neighbours. ``max_mu`` holds max_b |h v_ab·x_ab/(r²+η²)| for the time step, and
     ``neighbour_count`` the number of neighbours inside the support.
+
+    Only the particles listed in ``active`` (the fluid, plus the boundary with DBC walls) are
+    computed; the loop runs over that list so that the threads share the work evenly.
     """
-    n = position.shape[0]
-    dim = position.shape[1]
+    dim = DIM
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     eta2 = 0.01 * h * h
-    for a in prange(n):
+    for slot_a in prange(active.shape[0]):
+        a = active[slot_a]
         kind_a = kind[a]
-        for k in range(dim):
-            acceleration[a, k] = 0.0
-            xsph_velocity[a, k] = 0.0
-        density_rate[a] = 0.0
-        max_mu[a] = 0.0
-        neighbour_count[a] = 0
-        if kind_a != FLUID and not DBC_WALLS:
-            continue
         rho_a = density[a]
         p_a = pressure[a]
         c_a = sound[a]
@@ -193,7 +189,7 @@ def fluid_rates(
 
 
 def adami_wall_state(
-    position, velocity, density, pressure, kind, wall_acceleration,
+    boundary, position, velocity, density, pressure, kind, wall_acceleration,
     cell_index, order, cell_start, nx, ny, nz,
     h, alpha_d, rho0, b_coeff, gamma, gravity, no_slip, velocity_viscous,
 ):
@@ -207,17 +203,14 @@ def adami_wall_state(
         \tilde v_w = \frac{\sum_f v_f W_{wf}}{\sum_f W_{wf}}
 
     The viscous term then sees the wall move at 2 v_w − ṽ_w (no-slip) or v_w (free-slip).
-    Writes ``pressure``, ``density`` and ``velocity_viscous`` of the boundary particles.
+    Writes ``pressure``, ``density`` and ``velocity_viscous`` of the particles listed in
+    ``boundary`` (the fluid's entries of ``velocity_viscous`` are never read).
     """
-    n = position.shape[0]
-    dim = position.shape[1]
+    dim = DIM
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    for w in prange(n):
-        if kind[w] == FLUID:
-            for k in range(dim):
-                velocity_viscous[w, k] = velocity[w, k]
-            continue
+    for slot_w in prange(boundary.shape[0]):
+        w = boundary[slot_w]
         sum_w = 0.0
         sum_p = 0.0
         sum_rx0 = 0.0
@@ -314,20 +307,21 @@ def shepard_probe(
 _HELPERS = ("fluid.kernels", "fluid.equations", "fluid.neighbours")
 
 
-def fluid_rates_kernel(kernel_id: int, viscosity_id: int, diffusion_id: int, xsph_on: bool,
-                       dbc_walls: bool):
-    """The :func:`fluid_rates` loop specialised for one choice of physics."""
+def fluid_rates_kernel(dim: int, kernel_id: int, viscosity_id: int, diffusion_id: int,
+                       xsph_on: bool, dbc_walls: bool):
+    """The :func:`fluid_rates` loop specialised for one dimension and choice of physics."""
     return specialise(
         fluid_rates,
-        {"KERNEL_ID": kernel_id, "VISCOSITY_ID": viscosity_id, "DIFFUSION_ID": diffusion_id,
-         "XSPH_ON": int(xsph_on), "DBC_WALLS": int(dbc_walls)},
+        {"DIM": dim, "KERNEL_ID": kernel_id, "VISCOSITY_ID": viscosity_id,
+         "DIFFUSION_ID": diffusion_id, "XSPH_ON": int(xsph_on), "DBC_WALLS": int(dbc_walls)},
         helper_modules=_HELPERS,
     )
 
 
-def adami_wall_kernel(kernel_id: int):
-    """The :func:`adami_wall_state` loop specialised for one kernel."""
-    return specialise(adami_wall_state, {"KERNEL_ID": kernel_id}, helper_modules=_HELPERS)
+def adami_wall_kernel(dim: int, kernel_id: int):
+    """The :func:`adami_wall_state` loop specialised for one dimension and kernel."""
+    return specialise(adami_wall_state, {"DIM": dim, "KERNEL_ID": kernel_id},
+                      helper_modules=_HELPERS)
 
 
 def shepard_probe_kernel(kernel_id: int):

@@ -56,6 +56,8 @@ class SchemeParameters:
     verlet_euler_interval: int = 40
     reorder_interval: int = 20
     max_density_deviation: float = 0.2
+    #: the flow speed the case expects (m/s), for the guard's diagnosis; 0 if unknown
+    reference_speed: float = 0.0
 
     @property
     def b_coeff(self) -> float:
@@ -166,6 +168,7 @@ class Simulation:
         self.time = 0.0
         self.step_count = 0
         self.last_dt = 0.0
+        self.healthy_max_speed = 0.0
         self.evaluations = 0
         self.interactions = 0
         support = SUPPORT_RADIUS_OVER_H * scheme.h
@@ -179,10 +182,10 @@ class Simulation:
         self.wall_id = WALL_IDS[scheme.walls]
         self.alpha_d = kernel_normalisation(self.kernel_id, scheme.h, self.dim)
         self._fluid_rates = fluid_rates_kernel(
-            self.kernel_id, self.viscosity_id, self.diffusion_id, scheme.xsph_eps > 0.0,
+            self.dim, self.kernel_id, self.viscosity_id, self.diffusion_id, scheme.xsph_eps > 0.0,
             self.wall_id == WALLS_DBC,
         )
-        self._adami_wall_state = adami_wall_kernel(self.kernel_id)
+        self._adami_wall_state = adami_wall_kernel(self.dim, self.kernel_id)
         self._shepard_probe = shepard_probe_kernel(self.kernel_id)
         self.gravity = np.zeros(self.dim)
         self.gravity[:] = scheme.gravity
@@ -196,6 +199,17 @@ class Simulation:
         self.wall_acceleration = np.zeros_like(particles.velocity)
         self.initial_mass = float(np.sum(particles.mass))
         self._started = False
+        self._index_lists()
+
+    def _index_lists(self) -> None:
+        """Which particles the pair loops compute: the fluid (and the boundary with DBC walls),
+        and the boundary for the Adami extrapolation."""
+        kind = self.particles.kind
+        if self.wall_id == WALLS_DBC:
+            self._active = np.arange(kind.shape[0], dtype=np.int64)
+        else:
+            self._active = np.flatnonzero(kind == FLUID).astype(np.int64)
+        self._boundary = np.flatnonzero(kind != FLUID).astype(np.int64)
 
     # The integrators see the Simulation as their state.
     @property
@@ -231,7 +245,7 @@ class Simulation:
                         s.c0)
         if self.wall_id == WALLS_ADAMI:
             self._adami_wall_state(
-                p.position, p.velocity, p.density, p.pressure, p.kind, self.wall_acceleration,
+                self._boundary, p.position, p.velocity, p.density, p.pressure, p.kind, self.wall_acceleration,
                 cell_index, order, cell_start, nx, ny, nz,
                 s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, s.no_slip,
                 self.velocity_viscous,
@@ -241,7 +255,7 @@ class Simulation:
             velocity_viscous = p.velocity
         r = self.rates
         self._fluid_rates(
-            p.position, p.velocity, velocity_viscous, p.density, p.pressure, self.sound,
+            self._active, p.position, p.velocity, velocity_viscous, p.density, p.pressure, self.sound,
             p.mass, p.kind, cell_index, order, cell_start, nx, ny, nz,
             s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, s.c0, s.alpha, s.nu, s.delta,
             self.gravity, r.acceleration, r.density_rate, r.xsph_velocity, r.max_mu,
@@ -253,8 +267,11 @@ class Simulation:
         """Δt from the current rates (or the fixed step)."""
         s = self.scheme
         if s.fixed_dt > 0.0:
+            self.healthy_max_speed = self.max_speed()
             return s.fixed_dt
-        _, amax = max_norms(self.particles.kind, self.particles.velocity, self.rates.acceleration)
+        vmax, amax = max_norms(self.particles.kind, self.particles.velocity,
+                               self.rates.acceleration)
+        self.healthy_max_speed = float(vmax)
         mu_max = float(np.max(self.rates.max_mu)) if self.particles.count else 0.0
         return stable_time_step(s.h, s.c0, amax, mu_max, s.nu, s.cfl,
                                 self.viscosity_id == VISCOSITY_LAMINAR)
@@ -303,6 +320,7 @@ class Simulation:
         self.sound = np.ascontiguousarray(self.sound[order])
         self.velocity_viscous = np.ascontiguousarray(self.velocity_viscous[order])
         self.wall_acceleration = np.ascontiguousarray(self.wall_acceleration[order])
+        self._index_lists()
 
     # ------------------------------------------------------------------- guard
     def check(self) -> None:
@@ -320,16 +338,20 @@ class Simulation:
             )
 
     def likely_cause(self) -> str:
+        """The most likely reason for an instability, from the last healthy step's numbers."""
         s = self.scheme
-        vmax, _ = max_norms(self.particles.kind, self.particles.velocity, self.rates.acceleration)
-        if not math.isfinite(vmax) or vmax > 0.1 * s.c0 * 1.0001:
-            return (f"c0 below 10·U_max (U_max = {vmax:.3g} m/s, c0 = {s.c0:.3g} m/s): raise "
+        courant = self.last_dt * s.c0 / s.h
+        if courant > 0.5:
+            return (f"dt too large for c0: the acoustic Courant number dt·c0/h was "
+                    f"{courant:.3g} (last dt = {self.last_dt:.3g} s, h/c0 = {s.h / s.c0:.3g} s; "
+                    f"keep it below about 0.4): lower time.cfl or time.dt")
+        u_max = max(self.healthy_max_speed, s.reference_speed)
+        if u_max > 0.1 * s.c0:
+            return (f"c0 below 10·U_max (U_max = {u_max:.3g} m/s, the larger of the expected "
+                    f"speed and the speed before the failure; c0 = {s.c0:.3g} m/s): raise "
                     "fluid.c0 or fluid.c0_factor")
-        if s.cfl > 0.4 or s.fixed_dt > 0.0:
-            return (f"dt too large for c0 (time.cfl = {s.cfl}, time.dt = {s.fixed_dt}, last "
-                    f"dt = {self.last_dt:.3g} s, h/c0 = {s.h / s.c0:.3g} s): lower time.cfl")
-        return ("dt too large for c0, or too little dissipation: lower time.cfl, raise "
-                "fluid.alpha or enable fluid.density_diffusion")
+        return ("too little dissipation or a bad initial state: lower time.cfl, raise "
+                "fluid.alpha, enable fluid.density_diffusion, or check the geometry")
 
     def _raise_unstable(self, index: int, what: str) -> None:
         p = self.particles
@@ -415,3 +437,4 @@ class Simulation:
         self.evaluations = int(attrs["evaluations"])
         self.interactions = int(attrs["interactions"])
         self._started = True
+        self._index_lists()

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import gmsh
 
-#: Relative tolerance used to classify OpenCASCADE entities by their bounding boxes.
-GEOMETRY_RTOL = 1e-7
+#: Relative tolerance to classify OpenCASCADE entities by their bounding boxes (which OCC
+#: inflates by about 1e-7).
+GEOMETRY_RTOL = 1e-6
 
 
 _open_sessions = 0  # gmsh 4.8 has no isInitialized(): count our own nesting instead
@@ -67,6 +68,10 @@ def mesh_and_write(path: Path, dim: int, order: int) -> Path:
     gmsh.model.mesh.generate(dim)
     if order == 2:
         gmsh.model.mesh.setOrder(2)
+        # Untangle curved elements that the straight-sided mesh bends too far (coarse meshes
+        # of curved surfaces): elastic analogy plus optimisation of the scaled Jacobian.
+        gmsh.option.setNumber("Mesh.HighOrderOptimize", 2)
+        gmsh.model.mesh.optimize("HighOrder")
     gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
     gmsh.option.setNumber("Mesh.SaveAll", 0)  # only elements that belong to a physical group
     path = Path(path)
@@ -77,9 +82,14 @@ def mesh_and_write(path: Path, dim: int, order: int) -> Path:
     return path
 
 
+#: Bump when a generator's output changes for the same parameters, to invalidate caches.
+GENERATOR_VERSION = 1
+
+
 def parameter_hash(kind: str, params: dict) -> str:
     """Twelve hex digits identifying a generator and its parameters (floats via ``repr``)."""
-    text = json.dumps({"kind": kind, **params}, sort_keys=True, default=repr)
+    text = json.dumps({"kind": kind, "version": GENERATOR_VERSION, **params}, sort_keys=True,
+                      default=repr)
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import gmsh
 
-from meshes._gmsh import add_named_groups, close, gmsh_session, mesh_and_write
+from meshes._gmsh import GEOMETRY_RTOL, add_named_groups, close, gmsh_session, mesh_and_write
 
 GROUPS = ("base", "top", "wetted_surface", "dry_surface", "inner_surface", "volume")
 
@@ -109,7 +109,7 @@ def cylinder_msh(
             surface_radius = 0.5 * (xmax - xmin)
             if wall_thickness > 0.0 and surface_radius < radius - 0.5 * wall_thickness:
                 groups["inner_surface"].append(surface)
-            elif split and zmin >= still_water_level - 1e-7 * scale:
+            elif split and zmin >= still_water_level - GEOMETRY_RTOL * scale:
                 groups["dry_surface"].append(surface)
             else:
                 groups["wetted_surface"].append(surface)

@@ -222,3 +222,42 @@ def added_mass_per_length(water_density: float, added_mass_coefficient: float,
     .. math:: m_a = \\rho_w C_a \\pi D^2 / 4
     """
     return water_density * added_mass_coefficient * math.pi * diameter**2 / 4.0
+
+
+def cantilever_mode_shape(mode: int, x: np.ndarray) -> np.ndarray:
+    """Clamped-free Euler-Bernoulli mode shape at x/L in [0, 1] (unit tip amplitude 2).
+
+    .. math::
+        \\phi_n = \\cosh \\beta x - \\cos \\beta x - \\sigma_n (\\sinh \\beta x - \\sin \\beta x),
+        \\quad \\sigma_n = \\frac{\\cosh \\beta L + \\cos \\beta L}{\\sinh \\beta L + \\sin \\beta L}
+    """
+    beta = CANTILEVER_BETA_L[mode - 1] if mode <= len(CANTILEVER_BETA_L) else \
+        (2 * mode - 1) * math.pi / 2
+    sigma = (math.cosh(beta) + math.cos(beta)) / (math.sinh(beta) + math.sin(beta))
+    bx = beta * np.asarray(x, dtype=float)
+    return np.cosh(bx) - np.cos(bx) - sigma * (np.sinh(bx) - np.sin(bx))
+
+
+def step_response_peak_ratio(load: str, num_modes: int = 6, samples: int = 20000) -> float:
+    """Peak tip deflection over the static one for a suddenly applied constant load.
+
+    Undamped modal superposition of the Euler-Bernoulli cantilever,
+    u(L, t) = sum_n c_n (1 - cos omega_n t), with c_n the modal parts of the static tip
+    deflection (sum_n c_n = u_static). A single mode gives exactly 2; the higher modes shift
+    it slightly (``load = "uniform"``: 2.025, ``"tip"``: close to 2).
+    """
+    x = np.linspace(0.0, 1.0, 4001)
+    betas = [CANTILEVER_BETA_L[n] if n < 3 else (2 * n + 1) * math.pi / 2
+             for n in range(num_modes)]
+    parts, omegas = [], []
+    for n in range(num_modes):
+        phi = cantilever_mode_shape(n + 1, x)
+        modal_mass = np.trapz(phi**2, x)
+        force = np.trapz(phi, x) if load == "uniform" else phi[-1]
+        omega2 = betas[n] ** 4
+        parts.append(phi[-1] * force / (modal_mass * omega2))
+        omegas.append(math.sqrt(omega2))
+    parts, omegas = np.array(parts), np.array(omegas)
+    t = np.linspace(0.0, 2.0 * 2.0 * math.pi / omegas[0], samples)
+    response = (parts[None, :] * (1.0 - np.cos(omegas[None, :] * t[:, None]))).sum(axis=1)
+    return float(response.max() / parts.sum())

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import ufl
-from dolfinx import fem, geometry, io, la
+from dolfinx import fem, geometry, la
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -158,7 +158,13 @@ class ElasticModel:
         mesh = domain.mesh
         self.gdim = gdim = mesh.geometry.dim
         fdim = mesh.topology.dim - 1
-        self.V = V = fem.VectorFunctionSpace(mesh, ("CG", degree))
+        if degree == domain.geometry_degree:
+            # Exactly the coordinate element (isoparametric): XDMF then writes the nodal
+            # values as they are, with no interpolation (which needs a Newton pull-back on
+            # curved cells).
+            self.V = V = fem.FunctionSpace(mesh, mesh.ufl_domain().ufl_coordinate_element())
+        else:
+            self.V = V = fem.VectorFunctionSpace(mesh, ("Lagrange", degree))
         self.u = fem.Function(V, name="displacement")
 
         # -- boundary conditions: clamped fixed groups ------------------------------------------
@@ -178,7 +184,8 @@ class ElasticModel:
         lmbda = fem.Constant(mesh, PETSc.ScalarType(material.lame_lambda))
         rho = fem.Constant(mesh, PETSc.ScalarType(material.density))
         self._mu, self._lambda = mu, lmbda
-        e = ufl.as_vector([float(c) for c in self.axis[:gdim]])
+        # A Constant, not literals: FFCx 0.5 fails on forms where literal zeros cancel terms.
+        e = fem.Constant(mesh, np.asarray(self.axis[:gdim], dtype=PETSc.ScalarType))
         self._axis_ufl = e
 
         def epsilon(v):
@@ -193,22 +200,32 @@ class ElasticModel:
         self._sigma = sigma
         self.added_mass_per_area = float(added_mass_per_area)
         m_a = fem.Constant(mesh, PETSc.ScalarType(self.added_mass_per_area))
+        self._added_mass = m_a
         wet_tag = domain.groups.get(added_mass_group, (fdim, -1))[1]
-        ds = ufl.Measure("ds", domain=mesh, subdomain_data=domain.facet_tags)
+        # Fixed quadrature degrees, so that the reaction form integrates exactly like the
+        # matrices (on curved cells the integrands are not polynomial and UFL's estimate
+        # would differ between a bilinear form and its action).
+        curved = domain.geometry_degree - 1
+        dx_k = ufl.Measure("dx", domain=mesh,
+                           metadata={"quadrature_degree": 2 * (degree - 1) + 2 * curved})
+        dx_m = ufl.Measure("dx", domain=mesh,
+                           metadata={"quadrature_degree": 2 * degree + 2 * curved})
+        ds_m = ufl.Measure("ds", domain=mesh, subdomain_data=domain.facet_tags,
+                           metadata={"quadrature_degree": 2 * degree + 2 * curved})
 
         def mass(a, v):
-            return rho * ufl.inner(a, v) * ufl.dx + \
-                m_a * ufl.inner(perpendicular(a), perpendicular(v)) * ds(wet_tag)
+            return rho * ufl.inner(a, v) * dx_m + \
+                m_a * ufl.inner(perpendicular(a), perpendicular(v)) * ds_m(wet_tag)
 
-        self._stiffness_form = fem.form(ufl.inner(sigma(u), epsilon(w)) * ufl.dx)
+        self._stiffness_form = fem.form(ufl.inner(sigma(u), epsilon(w)) * dx_k)
         self._mass_form = fem.form(mass(u, w))
         # Internal force K u + M a + C v = K (u + beta v) + M (a + alpha v), for reactions.
         self._u_bar = fem.Function(V)
         self._a_bar = fem.Function(V)
         self._internal_form = fem.form(
-            ufl.inner(sigma(self._u_bar), epsilon(w)) * ufl.dx + mass(self._a_bar, w))
+            ufl.inner(sigma(self._u_bar), epsilon(w)) * dx_k + mass(self._a_bar, w))
         self._body_force = fem.Constant(mesh, np.zeros(gdim, dtype=PETSc.ScalarType))
-        self._body_form = fem.form(ufl.inner(self._body_force, w) * ufl.dx)
+        self._body_form = fem.form(ufl.inner(self._body_force, w) * dx_m)
 
         index_map = V.dofmap.index_map
         self._bs = V.dofmap.index_map_bs
@@ -220,6 +237,14 @@ class ElasticModel:
         self._owned_fixed_blocks = owned_fixed
         self._tree = geometry.BoundingBoxTree(mesh, mesh.topology.dim)
         self._stress_outputs = None
+
+    def set_added_mass(self, mass_per_area: float) -> None:
+        """Change the added mass per unit area (kg/m^2) before the mass matrix is next used."""
+        self.added_mass_per_area = float(mass_per_area)
+        self._added_mass.value = self.added_mass_per_area
+        for key in [k for k in self._matrices if k.startswith("M")]:
+            self._matrices.pop(key).destroy()
+        self._ksps.pop("mass", None)
 
     # -- sizes ------------------------------------------------------------------------------------
     @property
@@ -558,15 +583,18 @@ class PointEvaluator:
         """Values (n_points, 3) on every rank (zero-padded in 2D)."""
         bs = function.function_space.dofmap.index_map_bs
         values = np.zeros((len(self.points), 3))
-        owner = np.full(len(self.points), self.comm.size)
+        owner = np.full(len(self.points), self.comm.size, dtype=np.int64)
         if self._found:
             local = function.eval(self.points[self._found], np.asarray(self._cells, np.int32))
             values[self._found, :bs] = np.asarray(local).reshape(len(self._found), bs)
             owner[self._found] = self.comm.rank
         # A point on a partition boundary is found by several ranks: take the lowest one.
-        first = self.comm.allreduce(owner, op=MPI.MIN)
+        first = np.empty_like(owner)
+        self.comm.Allreduce(owner, first, op=MPI.MIN)
         values[first != self.comm.rank] = 0.0
-        return self.comm.allreduce(values, op=MPI.SUM)
+        total = np.empty_like(values)
+        self.comm.Allreduce(values, total, op=MPI.SUM)
+        return total
 
 
 class DynamicSolver:
@@ -693,39 +721,156 @@ class DynamicSolver:
             f.x.scatter_forward()
 
 
-class FieldWriter:
-    """XDMF (+ HDF5) file with ``displacement``, ``von_mises_stress``, ``shear_stress`` and
-    ``shear_traction`` at each written time; opens in ParaView (Xdmf3 reader).
+#: Node order of VTK/XDMF higher-order cells, from basix (dolfinx) local node order.
+_XDMF_CELLS = {
+    # (cell name, geometric degree): (XDMF topology type, permutation)
+    ("tetrahedron", 1): ("Tetrahedron", [0, 1, 2, 3]),
+    ("tetrahedron", 2): ("Tetrahedron_10", [0, 1, 2, 3, 9, 6, 8, 7, 5, 4]),
+    ("triangle", 1): ("Triangle", [0, 1, 2]),
+    ("triangle", 2): ("Triangle_6", [0, 1, 2, 5, 3, 4]),
+}
 
-    Collective: every rank must call :meth:`write`.
+
+class FieldWriter:
+    """XDMF 3 + HDF5 time series of ``displacement``, ``von_mises_stress``, ``shear_stress``
+    and ``shear_traction``; opens in ParaView (the "Xdmf3 Reader").
+
+    The data are gathered to rank 0 and written there with h5py, on the curved (second-order)
+    geometry as it is. Nodal fields live on the geometry nodes (the displacement space is the
+    coordinate element), cell fields (DG0) on the cells. dolfinx's own ``XDMFFile`` is not
+    used: in 0.5.2 it pulls nodes back through a Newton iteration that fails on coarse
+    curved meshes. Collective: every rank must call :meth:`write`.
     """
 
     def __init__(self, model: ElasticModel, path: str | Path):
         self.model = model
+        self.comm = model.comm
+        self.path = Path(path)
+        self.h5_path = self.path.with_suffix(".h5")
         mesh = model.domain.mesh
-        self._file = io.XDMFFile(model.comm, str(path), "w")
-        self._file.write_mesh(mesh)
-        # XDMF needs nodal data of the mesh's geometric degree.
+        tdim = mesh.topology.dim
+        self._num_owned_cells = mesh.topology.index_map(tdim).size_local
+        geometry = mesh.geometry.dofmap.array.reshape(len(mesh.geometry.dofmap), -1)
+        geometry = geometry[: self._num_owned_cells]
+        cell_name = mesh.topology.cell_type.name
+        self._topology_type, perm = _XDMF_CELLS[(cell_name, model.domain.geometry_degree)]
+        input_index = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
+        self._nodes, first = np.unique(geometry.ravel(), return_index=True)
+        # One (cell, local node) per geometry node, to read nodal values off the dofmap.
+        self._node_cell, self._node_local = np.divmod(first, geometry.shape[1])
+        keys = input_index[self._nodes]
+        x = np.zeros((len(self._nodes), 3))
+        x[:, : mesh.geometry.dim] = mesh.geometry.x[self._nodes, : mesh.geometry.dim]
+        parts = self.comm.gather((keys, x, input_index[geometry][:, perm]), root=0)
+        self._times: list[float] = []
+        self._fields: dict[str, tuple[str, int]] = {}
         if model.degree == model.domain.geometry_degree:
-            self._output = None
+            self._nodal_space = model.V
+            self._interpolated = None
         else:
-            space = fem.VectorFunctionSpace(mesh, ("CG", model.domain.geometry_degree))
-            self._output = fem.Function(space, name="displacement")
+            self._nodal_space = fem.FunctionSpace(mesh, mesh.ufl_domain().ufl_coordinate_element())
+            self._interpolated = fem.Function(self._nodal_space)
+        if self.comm.rank == 0:
+            import h5py
+
+            all_keys = np.concatenate([p[0] for p in parts])
+            unique, index = np.unique(all_keys, return_index=True)
+            self._num_nodes = len(unique)
+            self._key_order = [np.searchsorted(unique, p[0]) for p in parts]
+            coordinates = np.concatenate([p[1] for p in parts])[index]
+            topology = np.searchsorted(unique, np.concatenate([p[2] for p in parts]))
+            self._num_cells = len(topology)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with h5py.File(self.h5_path, "w") as h5:
+                h5["Mesh/geometry"] = coordinates
+                h5["Mesh/topology"] = topology.astype(np.int64)
+
+    def _nodal_values(self, function: fem.Function) -> np.ndarray:
+        space = function.function_space
+        if space is not self._nodal_space and space is self.model.V and self._interpolated:
+            self._interpolated.interpolate(function)
+            function, space = self._interpolated, self._nodal_space
+        bs = space.dofmap.index_map_bs
+        cell_dofs = space.dofmap.list.array.reshape(-1, space.dofmap.cell_dofs(0).size)
+        dofs = cell_dofs[self._node_cell, self._node_local]
+        values = function.x.array.reshape(-1, bs)[dofs]
+        out = np.zeros((len(dofs), 3 if bs > 1 else 1))
+        out[:, :bs] = values
+        return out
+
+    def _cell_values(self, function: fem.Function) -> np.ndarray:
+        space = function.function_space
+        bs = space.dofmap.index_map_bs
+        dofs = space.dofmap.list.array.reshape(-1, space.dofmap.cell_dofs(0).size)
+        values = function.x.array.reshape(-1, bs)[dofs[: self._num_owned_cells, 0]]
+        out = np.zeros((len(values), 3 if bs > 1 else 1))
+        out[:, :bs] = values
+        return out
+
+    def write_functions(self, functions: list[fem.Function], t: float) -> None:
+        """Write nodal (Lagrange, the displacement's space) or cell (DG0) functions at t."""
+        gathered = []
+        for function in functions:
+            degree = function.function_space.ufl_element().degree()
+            centre = "Cell" if degree == 0 else "Node"
+            values = self._cell_values(function) if centre == "Cell" else \
+                self._nodal_values(function)
+            gathered.append((function.name, centre, self.comm.gather(values, root=0)))
+        if self.comm.rank != 0:
+            return
+        import h5py
+
+        step = len(self._times)
+        self._times.append(float(t))
+        with h5py.File(self.h5_path, "a") as h5:
+            for name, centre, parts in gathered:
+                if centre == "Node":
+                    data = np.zeros((self._num_nodes, parts[0].shape[1]))
+                    for order, part in zip(self._key_order, parts, strict=True):
+                        data[order] = part
+                else:
+                    data = np.concatenate(parts)
+                h5[f"Function/{name}/{step}"] = data
+                self._fields[name] = (centre, data.shape[1])
+        self._write_xml()
 
     def write(self, t: float) -> None:
-        displacement = self.model.u
-        if self._output is not None:
-            self._output.interpolate(displacement)
-            displacement = self._output
-        self._file.write_function(displacement, t)
-        for field in self.model.stress_fields():
-            self._file.write_function(field, t)
+        """Write the displacement and the stress fields of the model's current state."""
+        self.write_functions([self.model.u, *self.model.stress_fields()], t)
 
     def write_function(self, function: fem.Function, t: float) -> None:
-        self._file.write_function(function, t)
+        self.write_functions([function], t)
+
+    def _write_xml(self) -> None:
+        h5 = self.h5_path.name
+        nodes_per_cell = {"Tetrahedron": 4, "Tetrahedron_10": 10, "Triangle": 3,
+                          "Triangle_6": 6}[self._topology_type]
+        mesh = (f'<Topology TopologyType="{self._topology_type}" '
+                f'NumberOfElements="{self._num_cells}" NodesPerElement="{nodes_per_cell}">'
+                f'<DataItem Dimensions="{self._num_cells} {nodes_per_cell}" NumberType="Int" '
+                f'Precision="8" Format="HDF">{h5}:/Mesh/topology</DataItem></Topology>'
+                f'<Geometry GeometryType="XYZ"><DataItem Dimensions="{self._num_nodes} 3" '
+                f'Format="HDF">{h5}:/Mesh/geometry</DataItem></Geometry>')
+        grids = []
+        for step, t in enumerate(self._times):
+            attributes = []
+            for name, (centre, width) in self._fields.items():
+                rows = self._num_nodes if centre == "Node" else self._num_cells
+                kind = "Vector" if width == 3 else "Scalar"
+                attributes.append(
+                    f'<Attribute Name="{name}" AttributeType="{kind}" Center="{centre}">'
+                    f'<DataItem Dimensions="{rows} {width}" Format="HDF">'
+                    f'{h5}:/Function/{name}/{step}</DataItem></Attribute>')
+            grids.append(f'<Grid Name="step_{step}" GridType="Uniform">{mesh}'
+                         f'<Time Value="{t:.12g}"/>{"".join(attributes)}</Grid>')
+        text = ('<?xml version="1.0"?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'
+                '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude"><Domain>'
+                '<Grid Name="structure" GridType="Collection" CollectionType="Temporal">\n'
+                + "\n".join(grids) + "\n</Grid></Domain></Xdmf>\n")
+        self.path.write_text(text)
 
     def close(self) -> None:
-        self._file.close()
+        """Nothing stays open between writes; kept for the context-manager protocol."""
 
     def __enter__(self) -> FieldWriter:
         return self

@@ -1,0 +1,99 @@
+"""gmsh generators: named physical groups, waterline split, hollow pile, bar, plate, cache."""
+
+from __future__ import annotations
+
+import gmsh
+import numpy as np
+import pytest
+
+from meshes import cached_msh, cached_msh_path
+from meshes._gmsh import gmsh_session
+
+
+def read_groups(path):
+    """name -> (dim, node coordinates of its elements) read back from the .msh."""
+    with gmsh_session("check"):
+        gmsh.merge(str(path))
+        groups = {}
+        for dim, tag in gmsh.model.getPhysicalGroups():
+            nodes, coords = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)
+            groups[gmsh.model.getPhysicalName(dim, tag)] = (dim, np.reshape(coords, (-1, 3)))
+        element_types = gmsh.model.mesh.getElementTypes(3)
+        return groups, list(element_types)
+
+
+def test_solid_cylinder_groups(tmp_path):
+    path, generated = cached_msh(tmp_path, "cylinder", diameter=0.5, length=2.0, mesh_size=0.2)
+    assert generated
+    groups, _ = read_groups(path)
+    assert set(groups) == {"base", "top", "wetted_surface", "volume"}
+    assert groups["volume"][0] == 3
+    np.testing.assert_allclose(groups["base"][1][:, 2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(groups["top"][1][:, 2], 2.0, atol=1e-12)
+    radius = np.hypot(*groups["wetted_surface"][1][:, :2].T)
+    np.testing.assert_allclose(radius, 0.25, rtol=1e-9)
+
+
+def test_waterline_split_and_hollow_pile(tmp_path):
+    path, _ = cached_msh(tmp_path, "cylinder", diameter=0.5, length=2.0, mesh_size=0.2,
+                         wall_thickness=0.05, still_water_level=1.2, waterline_refinement=0.5,
+                         waterline_band=0.3)
+    groups, _ = read_groups(path)
+    assert set(groups) == {"base", "top", "wetted_surface", "dry_surface", "inner_surface",
+                           "volume"}
+    wet, dry = groups["wetted_surface"][1], groups["dry_surface"][1]
+    assert wet[:, 2].max() == pytest.approx(1.2) and wet[:, 2].min() == pytest.approx(0.0)
+    assert dry[:, 2].min() == pytest.approx(1.2) and dry[:, 2].max() == pytest.approx(2.0)
+    np.testing.assert_allclose(np.hypot(*groups["inner_surface"][1][:, :2].T), 0.2, rtol=1e-9)
+    base_radius = np.hypot(*groups["base"][1][:, :2].T)
+    assert base_radius.min() == pytest.approx(0.2) and base_radius.max() == pytest.approx(0.25)
+    # The refinement puts more nodes per unit height near the waterline than far from it.
+    near = np.sum(np.abs(wet[:, 2] - 1.2) < 0.1) + np.sum(np.abs(dry[:, 2] - 1.2) < 0.1)
+    far = np.sum(np.abs(wet[:, 2] - 0.3) < 0.1)
+    assert near > 1.5 * far
+
+
+def test_second_order_mesh(tmp_path):
+    path, _ = cached_msh(tmp_path, "cylinder", diameter=0.5, length=1.0, mesh_size=0.2,
+                         order=2)
+    _, element_types = read_groups(path)
+    assert element_types == [11]  # 10-node tetrahedra
+
+
+def test_cache_by_parameters(tmp_path):
+    first, generated = cached_msh(tmp_path, "cylinder", diameter=0.5, length=1.0, mesh_size=0.2)
+    stamp = first.stat().st_mtime_ns
+    again, generated_again = cached_msh(tmp_path, "cylinder", diameter=0.5, length=1.0,
+                                        mesh_size=0.2)
+    assert generated and not generated_again and again == first
+    assert first.stat().st_mtime_ns == stamp
+    other = cached_msh_path(tmp_path, "cylinder", diameter=0.5, length=1.0, mesh_size=0.25)
+    assert other != first
+
+
+@pytest.mark.parametrize("width", [0.0, 0.04])
+def test_bar(tmp_path, width):
+    path, _ = cached_msh(tmp_path, "bar", length=0.35, thickness=0.02, width=width,
+                         mesh_size=0.01)
+    groups, _ = read_groups(path)
+    assert set(groups) == {"base", "tip", "wetted_surface", "volume"}
+    assert groups["volume"][0] == (3 if width else 2)
+    np.testing.assert_allclose(groups["base"][1][:, 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(groups["tip"][1][:, 0], 0.35, atol=1e-12)
+
+
+@pytest.mark.parametrize("width", [0.0, 0.3])
+def test_plate(tmp_path, width):
+    path, _ = cached_msh(tmp_path, "plate", height=1.0, thickness=0.1, width=width,
+                         mesh_size=0.05)
+    groups, _ = read_groups(path)
+    assert set(groups) == {"base", "top", "wetted_surface", "volume"}
+    vertical = 2 if width else 1
+    np.testing.assert_allclose(groups["base"][1][:, vertical], 0.0, atol=1e-12)
+    np.testing.assert_allclose(groups["top"][1][:, vertical], 1.0, atol=1e-12)
+
+
+def test_rejects_impossible_wall(tmp_path):
+    with pytest.raises(ValueError, match="wall_thickness"):
+        cached_msh(tmp_path, "cylinder", diameter=0.5, length=1.0, mesh_size=0.2,
+                   wall_thickness=0.25)
