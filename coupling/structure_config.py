@@ -101,6 +101,10 @@ class StructureConfig:
                            minimum=0.0, exclusive_minimum=True)
     wall_thickness: float = option(0.0, "Wall thickness of a hollow pile; 0 = solid.", unit="m",
                                    minimum=0.0)
+    fixed_groups: tuple[str, ...] = option(
+        ["base"], "Mesh groups clamped (u = 0); the first one is where base reactions and "
+        "moments are reported. Groups: `base`, `top`, `wetted_surface`, `dry_surface`, "
+        "`inner_surface`.")
     element_degree: int = option(
         2, "Lagrange degree of the displacement, also the mesh's geometric order. P1 "
         "tetrahedra lock in bending (12 % too stiff at D/4): use 2.", choices=(1, 2))
@@ -121,7 +125,7 @@ class StructureConfig:
         "static", "Analysis: `static`, `dynamic` (time integration of the load history), "
         "`modal` (natural frequencies and mode shapes), `static+modal`.", choices=ANALYSES)
     linear_solver: str = option(
-        "direct", "`direct` (MUMPS LU, exact to round-off) or `iterative` (CG + GAMG with the "
+        "direct", "`direct` (MUMPS Cholesky, exact to round-off) or `iterative` (CG + GAMG with the "
         "rigid-body near-nullspace, rtol 1e-12).", choices=("direct", "iterative"))
     petsc_options: Any = option(
         {}, "Extra PETSc options overriding the linear_solver set, e.g. "
@@ -152,6 +156,12 @@ class StructureConfig:
     load: StructureLoadConfig = subsection(StructureLoadConfig, "The prescribed load.")
 
     def __post_init__(self) -> None:
+        groups = ("base", "top", "wetted_surface", "dry_surface", "inner_surface")
+        unknown = [g for g in self.fixed_groups if g not in groups]
+        if unknown or not self.fixed_groups:
+            raise ConfigError(
+                f"Key 'structure.fixed_groups' has value {list(self.fixed_groups)!r}; it must be "
+                f"a non-empty list of mesh groups among {', '.join(groups)}.")
         radius = 0.5 * self.diameter
         if self.wall_thickness >= radius:
             raise ConfigError(

@@ -219,16 +219,16 @@ def _write_csv(path: pathlib.Path, header: list[str], rows) -> None:
             writer.writerow([f"{v:.12g}" for v in row])
 
 
-def _plot(path: pathlib.Path, x, series: dict, xlabel: str, ylabel: str, title: str) -> None:
+def _plot(path: pathlib.Path, series: dict, xlabel: str, ylabel: str, title: str) -> None:
+    """A PNG of ``{label: (x, y, matplotlib style)}``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for label, (y, style) in series.items():
-        ax.plot(x if not isinstance(y, tuple) else y[0], y if not isinstance(y, tuple) else y[1],
-                style, label=label)
+    for label, (x, y, style) in series.items():
+        ax.plot(x, y, style, label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -273,7 +273,9 @@ def run_structure(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm = 
     Returns
     -------
     dict
-        JSON-ready metrics: ``tip_displacement_m`` [x, y, z] at the centre of the top face,
+        JSON-ready metrics: ``tip_displacement_m`` [x, y, z] at the centre of the top face
+        (for a hollow pile, whose centre holds no material, the mean of four mid-wall points),
+        ``top_mean_displacement_m`` (mean over the top face, static),
         ``base_reaction_N`` and ``base_moment_Nm`` (what the pier transmits to its foundation,
         moment about the base centre), ``applied_force_N``, ``equilibrium_error_rel``,
         ``natural_frequencies_hz`` (modal), ``solver``, ``mpi_ranks``, sizes, timings and the
@@ -304,8 +306,8 @@ def run_structure(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm = 
     model = ElasticModel(
         domain, Material(cfg.E, cfg.nu, cfg.rho), cfg.element_degree,
         linear_solver=cfg.linear_solver, petsc_options=dict(cfg.petsc_options),
-        rayleigh_alpha=cfg.rayleigh_alpha, rayleigh_beta=cfg.rayleigh_beta,
-        axis=(0.0, 0.0, 1.0))
+        fixed=cfg.fixed_groups, rayleigh_alpha=cfg.rayleigh_alpha,
+        rayleigh_beta=cfg.rayleigh_beta, axis=(0.0, 0.0, 1.0))
     wet = cfg.wetted_length
     added_mass = wet > 0.0 and cfg.added_mass_coefficient > 0.0
     metrics: dict = {
@@ -339,12 +341,11 @@ def run_structure(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm = 
     self_weight = model.gravity_load(cfg.load.gravity)
     timings["setup_s"] = time.perf_counter() - clock
 
-    top_centre = model.base_centre + cfg.length * model.axis
-    tip_probe = model.point_locator(top_centre[None, :])
+    tip_probe = _tip_probe(model, cfg)
     direction = loads.unit(cfg.load.direction)
     beam = cantilever(cfg)
-    writer = model.writer(out_dir / "structure.xdmf") if write_fields else None
-    metrics["solver"] = model.solver_info()
+    writer = (model.writer(out_dir / "structure.xdmf")
+              if write_fields and cfg.analysis != "modal" else None)
     metrics["shear_coefficient_cowper"] = beam.section.shear_coefficient(cfg.nu)
 
     try:
@@ -359,8 +360,32 @@ def run_structure(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm = 
     finally:
         if writer is not None:
             writer.close()
+    metrics["solver"] = model.solver_info()
+    if cfg.analysis in ("modal", "static+modal"):
+        metrics["solver"]["eigensolver"] = metrics["modal_method"]
+    timings.update(model.timings)
     metrics["timings_s"] = timings
     return metrics
+
+
+def _axis_points(model, cfg: StructureConfig, heights: np.ndarray):
+    """A function u -> (len(heights), 3) of the member's centreline displacement.
+
+    Solid pier: u on the axis. Hollow pile (no material on the axis): the mean of u at four
+    points of the mid-wall circle, which cancels the rotation of the section to second order.
+    """
+    base = model.base_centre + heights[:, None] * model.axis
+    if cfg.wall_thickness <= 0.0:
+        return model.point_locator(base)
+    radius = 0.5 * cfg.diameter - 0.5 * cfg.wall_thickness
+    offsets = radius * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], dtype=float)
+    evaluate = model.point_locator((base[:, None, :] + offsets[None]).reshape(-1, 3))
+    return lambda u: evaluate(u).reshape(len(heights), 4, 3).mean(axis=1)
+
+
+def _tip_probe(model, cfg: StructureConfig):
+    """u -> (1, 3) displacement of the centre of the top face (see :func:`_axis_points`)."""
+    return _axis_points(model, cfg, np.array([cfg.length]))
 
 
 def _static(cfg, model, pattern, self_weight, tip_probe, beam, beam_load, direction, writer,
@@ -368,7 +393,7 @@ def _static(cfg, model, pattern, self_weight, tip_probe, beam, beam_load, direct
     load = pattern.copy()
     load.axpy(1.0, self_weight)
     clock = time.perf_counter()
-    u = model.solve_static(load)
+    u = model.solve_static(load)  # includes the factorisation (also timed as static_setup_s)
     timings["static_solve_s"] = time.perf_counter() - clock
     tip = tip_probe(u)[0]
     reaction, moment = model.base_reaction(load)
@@ -389,8 +414,9 @@ def _static(cfg, model, pattern, self_weight, tip_probe, beam, beam_load, direct
         writer.write(0.0)
     # Centreline deflection along the load direction, against the beam reference.
     heights = np.linspace(0.0, cfg.length, 41)
-    centreline = model.base_centre + heights[:, None] * model.axis
-    deflection = model.point_locator(centreline)(u) @ direction
+    deflection = _axis_points(model, cfg, heights)(u) @ direction
+    top = model.facet_set("top")
+    metrics["top_mean_displacement_m"] = _vec(top.integral(u) / top.total_area())
     reference = None
     if beam_load is not None and not np.any(cfg.load.gravity):
         reference = beam.deflection(heights, beam_load.line_load, beam_load.tip_force,
@@ -420,10 +446,10 @@ def _static(cfg, model, pattern, self_weight, tip_probe, beam, beam_load, direct
         _write_csv(out_dir / "structure_deflection.csv",
                    ["z", "deflection_fe"] + (["deflection_beam"] if reference is not None else []),
                    np.column_stack(columns))
-        series = {"FEM centreline": ((deflection, heights), "o")}
+        series = {"FEM centreline": (deflection, heights, "o")}
         if reference is not None:
-            series["Timoshenko beam"] = ((reference, heights), "-")
-        _plot(out_dir / "structure_deflection.png", None, series, "deflection along load [m]",
+            series["Timoshenko beam"] = (reference, heights, "-")
+        _plot(out_dir / "structure_deflection.png", series, "deflection along load [m]",
               "z [m]", f"Static deflection ({cfg.load.type}, P{cfg.element_degree})")
     log(f"structure: static tip displacement {tip.tolist()} m, base reaction "
         f"{reaction.tolist()} N")
@@ -511,10 +537,10 @@ def _dynamic(cfg, model, pattern, self_weight, tip_probe, direction, writer, out
                    np.column_stack([times, tips]))
         _write_csv(out_dir / "structure_base_reaction.csv",
                    ["t", "Fx", "Fy", "Fz", "Mx", "My", "Mz"], np.column_stack([times, reactions]))
-        series = {"FEM top centre": (along, "-")}
+        series = {"FEM top centre": (times, along, "-")}
         if static_tip is not None:
-            series["static"] = (np.full_like(times, float(static_tip @ direction)), "--")
-        _plot(out_dir / "structure_top_displacement.png", times, series, "t [s]",
+            series["static"] = (times, np.full_like(times, float(static_tip @ direction)), "--")
+        _plot(out_dir / "structure_top_displacement.png", series, "t [s]",
               "tip deflection along load [m]", f"Dynamic response ({cfg.time_integrator})")
     log(f"structure: {steps} steps of {cfg.dt} s, peak tip deflection {along[peak]:.6g} m at "
         f"t = {times[peak]:.4g} s")
@@ -533,18 +559,24 @@ def _crossing_frequency(times: np.ndarray, signal: np.ndarray) -> float | None:
 
 # -- mesh convergence ------------------------------------------------------------------------------
 def mesh_convergence(cfg: StructureConfig, out_dir: pathlib.Path,
-                     mesh_sizes: tuple[float, ...], degrees: tuple[int, ...] = (1, 2),
+                     mesh_sizes: dict[int, tuple[float, ...]],
                      comm: MPI.Comm = MPI.COMM_WORLD, log: Log = print) -> dict:
-    """Static tip deflection against the beam reference for P1 and P2 over mesh sizes.
+    """Static tip deflection against the beam reference for each element degree and size.
+
+    Parameters
+    ----------
+    mesh_sizes
+        ``{degree: (h1, h2, ...)}``, e.g. ``{1: (0.125, 0.0625), 2: (0.25, 0.125, 0.1)}``.
 
     Writes ``out_dir/mesh_convergence.json`` and ``mesh_convergence.md`` (rank 0) and returns
-    the JSON content: ``{"case": ..., "rows": [{degree, mesh_size_m, num_cells, num_dofs,
-    tip_deflection_fe_m, tip_deflection_analytic_m, tip_deflection_error_rel, solve_s}]}``.
+    the JSON content: ``{"load", "diameter_m", "length_m", "reference", "rows": [{degree,
+    mesh_size_m, num_cells, num_dofs, tip_deflection_fe_m, tip_deflection_analytic_m,
+    tip_deflection_error_rel, solve_s}]}``; ``solve_s`` includes the factorisation.
     """
     out_dir = pathlib.Path(out_dir)
     rows = []
-    for degree in degrees:
-        for size in mesh_sizes:
+    for degree, sizes in sorted(mesh_sizes.items()):
+        for size in sizes:
             run = dataclasses.replace(cfg, mesh_size=size, element_degree=degree,
                                       analysis="static")
             metrics = run_structure(run, out_dir, comm, log, write_fields=False)
@@ -595,17 +627,22 @@ def load_structure_config(case_toml: pathlib.Path, overrides: list[str] = ()) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m coupling.structure_stage CASE_DIR [--out DIR] [--set k=v ...]``."""
+    """``python -m coupling.structure_stage CASE_DIR [--out DIR] [--set k=v ...] [--no-fields]``.
+
+    Writes ``OUT/structure_metrics.json`` (the metrics) besides the stage's outputs.
+    """
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("case_dir", type=pathlib.Path)
     parser.add_argument("--out", type=pathlib.Path, default=None)
     parser.add_argument("--set", action="append", default=[], dest="overrides")
+    parser.add_argument("--no-fields", action="store_true", help="skip the XDMF fields")
     args = parser.parse_args(argv)
     cfg = load_structure_config(args.case_dir / "case.toml", args.overrides)
     out_dir = args.out or args.case_dir / "output"
     comm = MPI.COMM_WORLD
     try:
-        metrics = run_structure(cfg, out_dir, comm, case_dir=args.case_dir)
+        metrics = run_structure(cfg, out_dir, comm, case_dir=args.case_dir,
+                                write_fields=not args.no_fields)
     except Exception:
         if comm.size > 1:  # one failing rank must not leave the others in a collective
             import traceback

@@ -72,7 +72,8 @@ def cylinder_msh(
     """
     radius = 0.5 * diameter
     if not 0.0 <= wall_thickness < radius:
-        raise ValueError(f"wall_thickness must be in [0, D/2) = [0, {radius}), got {wall_thickness}")
+        raise ValueError(
+            f"wall_thickness must be in [0, D/2) = [0, {radius}), got {wall_thickness}")
     if not 0.0 < waterline_refinement <= 1.0:
         raise ValueError(f"waterline_refinement must be in (0, 1], got {waterline_refinement}")
     split = 0.0 < still_water_level < length

@@ -62,11 +62,11 @@ class CircularSection:
         return self.inner_diameter / self.diameter
 
     def shear_coefficient(self, poisson_ratio: float) -> float:
-        """Cowper's (1966) kappa for a hollow circle; the solid circle is m = 0.
+        r"""Cowper's (1966) kappa for a hollow circle; the solid circle is m = 0.
 
         .. math::
-            \\kappa = \\frac{6(1+\\nu)(1+m^2)^2}{(7+6\\nu)(1+m^2)^2 + (20+12\\nu)m^2},
-            \\qquad \\kappa_{solid} = \\frac{6(1+\\nu)}{7+6\\nu}
+            \kappa = \frac{6(1+\nu)(1+m^2)^2}{(7+6\nu)(1+m^2)^2 + (20+12\nu)m^2},
+            \qquad \kappa_{solid} = \frac{6(1+\nu)}{7+6\nu}
         """
         nu, m2 = poisson_ratio, self.inner_ratio**2
         return 6.0 * (1 + nu) * (1 + m2) ** 2 / ((7 + 6 * nu) * (1 + m2) ** 2 + (20 + 12 * nu) * m2)
@@ -95,27 +95,27 @@ class Cantilever:
 
     # --- static -------------------------------------------------------------------------
     def tip_deflection_uniform(self, line_load: float) -> tuple[float, float]:
-        """Tip deflection under a uniform line load q (N/m): (bending, shear) parts, m.
+        r"""Tip deflection under a uniform line load q (N/m): (bending, shear) parts, m.
 
-        .. math:: \\delta = \\frac{qL^4}{8EI} + \\frac{qL^2}{2\\kappa G A}
+        .. math:: \delta = \frac{qL^4}{8EI} + \frac{qL^2}{2\kappa G A}
         """
         q, L = line_load, self.length
         return q * L**4 / (8.0 * self.bending_stiffness), q * L**2 / (2.0 * self.shear_stiffness)
 
     def tip_deflection_point(self, force: float) -> tuple[float, float]:
-        """Tip deflection under a tip force P (N): (bending, shear) parts, m.
+        r"""Tip deflection under a tip force P (N): (bending, shear) parts, m.
 
-        .. math:: \\delta = \\frac{PL^3}{3EI} + \\frac{PL}{\\kappa G A}
+        .. math:: \delta = \frac{PL^3}{3EI} + \frac{PL}{\kappa G A}
         """
         P, L = force, self.length
         return P * L**3 / (3.0 * self.bending_stiffness), P * L / self.shear_stiffness
 
     def influence(self, z: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """Deflection at z due to a unit lateral force at s (Timoshenko cantilever), m/N.
+        r"""Deflection at z due to a unit lateral force at s (Timoshenko cantilever), m/N.
 
         .. math::
-            g(z, s) = \\frac{a^2 (3b - a)}{6EI} + \\frac{a}{\\kappa G A},
-            \\quad a = \\min(z, s),\\ b = \\max(z, s)
+            g(z, s) = \frac{a^2 (3b - a)}{6EI} + \frac{a}{\kappa G A},
+            \quad a = \min(z, s),\ b = \max(z, s)
         """
         a, b = np.minimum(z, s), np.maximum(z, s)
         return a**2 * (3.0 * b - a) / (6.0 * self.bending_stiffness) + a / self.shear_stiffness
@@ -148,9 +148,9 @@ class Cantilever:
 
     # --- modal --------------------------------------------------------------------------
     def frequency(self, mass_per_length: float, mode: int = 1) -> float:
-        """Euler-Bernoulli clamped-free bending frequency, Hz.
+        r"""Euler-Bernoulli clamped-free bending frequency, Hz.
 
-        .. math:: f_n = \\frac{(\\beta_n L)^2}{2\\pi} \\sqrt{\\frac{EI}{m L^4}}
+        .. math:: f_n = \frac{(\beta_n L)^2}{2\pi} \sqrt{\frac{EI}{m L^4}}
         """
         beta_l = CANTILEVER_BETA_L[mode - 1]
         return beta_l**2 / (2 * math.pi) * math.sqrt(
@@ -217,19 +217,19 @@ class Cantilever:
 
 def added_mass_per_length(water_density: float, added_mass_coefficient: float,
                           diameter: float) -> float:
-    """Potential-flow added mass per unit length of a circular cylinder, kg/m.
+    r"""Potential-flow added mass per unit length of a circular cylinder, kg/m.
 
-    .. math:: m_a = \\rho_w C_a \\pi D^2 / 4
+    .. math:: m_a = \rho_w C_a \pi D^2 / 4
     """
     return water_density * added_mass_coefficient * math.pi * diameter**2 / 4.0
 
 
 def cantilever_mode_shape(mode: int, x: np.ndarray) -> np.ndarray:
-    """Clamped-free Euler-Bernoulli mode shape at x/L in [0, 1] (unit tip amplitude 2).
+    r"""Clamped-free Euler-Bernoulli mode shape at x/L in [0, 1] (unit tip amplitude 2).
 
     .. math::
-        \\phi_n = \\cosh \\beta x - \\cos \\beta x - \\sigma_n (\\sinh \\beta x - \\sin \\beta x),
-        \\quad \\sigma_n = \\frac{\\cosh \\beta L + \\cos \\beta L}{\\sinh \\beta L + \\sin \\beta L}
+        \phi_n = \cosh \beta x - \cos \beta x - \sigma_n (\sinh \beta x - \sin \beta x),
+        \quad \sigma_n = \frac{\cosh \beta L + \cos \beta L}{\sinh \beta L + \sin \beta L}
     """
     beta = CANTILEVER_BETA_L[mode - 1] if mode <= len(CANTILEVER_BETA_L) else \
         (2 * mode - 1) * math.pi / 2

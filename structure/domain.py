@@ -128,7 +128,7 @@ class FacetGeometry:
 
 
 class FacetSet:
-    """The locally owned facets of one named group, ready for load assembly.
+    r"""The locally owned facets of one named group, ready for load assembly.
 
     Parameters
     ----------
@@ -146,7 +146,7 @@ class FacetSet:
     For facet f with quadrature points x_q, weights w_q (|J| included) and traction t_q, the
     consistent nodal force on dof i is
 
-    .. math:: f_i = \\sum_q w_q\\, \\phi_i(x_q)\\, \\mathbf t_q ,
+    .. math:: f_i = \sum_q w_q\, \phi_i(x_q)\, \mathbf t_q ,
 
     which for a constant traction equals ``assemble(inner(t, v) * ds(group))``.
     Geometry and basis are tabulated with basix on the reference cell, so curved (second
@@ -298,6 +298,14 @@ class FacetSet:
             raise ValueError(f"expected {self.num_global} rows (facets of {self.name!r}), "
                              f"got {values.shape[0]}")
         return values[self.global_index]
+
+    def integral(self, function) -> np.ndarray:
+        """Integral of a function of the displacement space over the group (all ranks)."""
+        bs = self._bs
+        values = function.x.array.reshape(-1, bs)[self._block_dofs]  # (n, dofs, bs)
+        at_points = np.einsum("nqi,nic->nqc", self._basis, values)
+        local = np.einsum("nq,nqc->c", self.quadrature_weights, at_points)
+        return self.comm.allreduce(local, op=MPI.SUM)
 
     # -- assembly ----------------------------------------------------------------------------
     def nodal_forces(self, traction: np.ndarray, size: int) -> np.ndarray:

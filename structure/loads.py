@@ -34,9 +34,9 @@ def height(points: np.ndarray, base_centre, axis) -> np.ndarray:
 
 def line_load_traction(points: np.ndarray, line_load: Callable[[np.ndarray], np.ndarray],
                        direction, perimeter: float, base_centre, axis) -> np.ndarray:
-    """Traction that spreads a line load q(s) (N/m) evenly around the perimeter P.
+    r"""Traction that spreads a line load q(s) (N/m) evenly around the perimeter P.
 
-    .. math:: \\mathbf t = \\frac{q(s)}{P}\\, \\mathbf d
+    .. math:: \mathbf t = \frac{q(s)}{P}\, \mathbf d
 
     Integrated over a prismatic lateral surface this gives exactly q(s) per unit height, with
     P the perimeter of the *mesh* (its lateral area over its height), so that the total force
@@ -48,9 +48,9 @@ def line_load_traction(points: np.ndarray, line_load: Callable[[np.ndarray], np.
 
 def half_surface_pressure(points: np.ndarray, normals: np.ndarray, pressure: float | np.ndarray,
                           direction) -> np.ndarray:
-    """Pressure p on the half of the surface that faces the oncoming load, zero elsewhere.
+    r"""Pressure p on the half of the surface that faces the oncoming load, zero elsewhere.
 
-    .. math:: \\mathbf t = -p\\, \\mathbf n \\quad \\text{where } \\mathbf n \\cdot \\mathbf d < 0
+    .. math:: \mathbf t = -p\, \mathbf n \quad \text{where } \mathbf n \cdot \mathbf d < 0
 
     On a circular cylinder of diameter D the resultant is p D per unit height along d
     (the pressure times the projected area).
@@ -63,10 +63,10 @@ def half_surface_pressure(points: np.ndarray, normals: np.ndarray, pressure: flo
 
 def hydrostatic_pressure(points: np.ndarray, normals: np.ndarray, direction, water_density: float,
                          gravity: float, level: float, base_centre, axis) -> np.ndarray:
-    """One-sided hydrostatic pressure p = rho_w g (h - s) below the level h, on the facing half.
+    r"""One-sided hydrostatic pressure p = rho_w g (h - s) below the level h, on the facing half.
 
-    .. math:: \\mathbf t = -\\rho_w g \\max(h - s, 0)\\, \\mathbf n
-              \\quad \\text{where } \\mathbf n \\cdot \\mathbf d < 0
+    .. math:: \mathbf t = -\rho_w g \max(h - s, 0)\, \mathbf n
+              \quad \text{where } \mathbf n \cdot \mathbf d < 0
 
     On a cylinder of diameter D the resultant is rho_w g h^2 D / 2 along d, acting at h/3.
     """
@@ -94,14 +94,14 @@ def morison_line_load(s: np.ndarray, *, diameter: float, depth: float, water_den
                       current_velocity: float = 0.0, wave_height: float = 0.0,
                       wave_period: float = 1.0, phase: float = 0.0,
                       gravity: float = 9.81) -> np.ndarray:
-    """Morison in-line force per unit height (N/m) at height s above the bed, zero above d.
+    r"""Morison in-line force per unit height (N/m) at height s above the bed, zero above d.
 
     .. math::
-        f(s) = \\rho C_m \\frac{\\pi D^2}{4} \\dot u + \\tfrac12 \\rho C_d D\\, u |u|,
-        \\quad
-        u = U_c + \\frac{\\pi H}{T} \\frac{\\cosh k s}{\\sinh k d} \\cos\\theta,
-        \\quad
-        \\dot u = \\frac{2\\pi^2 H}{T^2} \\frac{\\cosh k s}{\\sinh k d} \\sin\\theta
+        f(s) = \rho C_m \frac{\pi D^2}{4} \dot u + \tfrac12 \rho C_d D\, u |u|,
+        \quad
+        u = U_c + \frac{\pi H}{T} \frac{\cosh k s}{\sinh k d} \cos\theta,
+        \quad
+        \dot u = \frac{2\pi^2 H}{T^2} \frac{\cosh k s}{\sinh k d} \sin\theta
 
     with linear (Airy) kinematics at phase theta = omega t (wave crest at theta = 0) and
     ``../shared/references/README.md`` section 3 (Morison). Evaluated to the still-water level

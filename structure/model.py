@@ -1,4 +1,4 @@
-"""Linear-elastic structure on a dolfinx mesh: static, dynamic and modal analyses.
+r"""Linear-elastic structure on a dolfinx mesh: static, dynamic and modal analyses.
 
 This module and :mod:`structure.domain` are the only ones that touch dolfinx (0.5.2 API).
 
@@ -6,13 +6,13 @@ Problem statement. Find the displacement u in V (P1 or P2 Lagrange, vector value
 u = 0 on the fixed groups (the ``base``) such that for all test functions w
 
 .. math::
-    \\int_\\Omega \\rho\\, \\ddot u \\cdot w \\,dx
-    + \\int_{\\Gamma_w} m_a\\, \\ddot u_\\perp \\cdot w_\\perp \\,ds
-    + \\int_\\Omega \\sigma(u) : \\varepsilon(w) \\,dx
-    = \\int_\\Omega f \\cdot w \\,dx + \\int_{\\Gamma} t \\cdot w \\,ds + \\sum_j F_j \\cdot w(x_j),
+    \int_\Omega \rho\, \ddot u \cdot w \,dx
+    + \int_{\Gamma_w} m_a\, \ddot u_\perp \cdot w_\perp \,ds
+    + \int_\Omega \sigma(u) : \varepsilon(w) \,dx
+    = \int_\Omega f \cdot w \,dx + \int_{\Gamma} t \cdot w \,ds + \sum_j F_j \cdot w(x_j),
 
-    \\varepsilon(u) = \\tfrac12 (\\nabla u + \\nabla u^T), \\qquad
-    \\sigma(u) = 2\\mu\\, \\varepsilon(u) + \\lambda\\, \\mathrm{tr}\\,\\varepsilon(u)\\, I,
+    \varepsilon(u) = \tfrac12 (\nabla u + \nabla u^T), \qquad
+    \sigma(u) = 2\mu\, \varepsilon(u) + \lambda\, \mathrm{tr}\,\varepsilon(u)\, I,
 
 with mu = E / (2(1 + nu)) and lambda = E nu / ((1 + nu)(1 - 2 nu)) (plane strain in 2D). The
 optional added-mass term acts on the wetted surface, per unit area m_a, and only on the motion
@@ -47,8 +47,11 @@ from structure.time_schemes import scheme_parameters
 
 #: Named PETSc option sets for the linear solves (``[structure] linear_solver``).
 LINEAR_SOLVERS: dict[str, dict[str, object]] = {
-    # MUMPS LU: exact to round-off, so serial and parallel runs agree to ~1e-12.
-    "direct": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},
+    # MUMPS Cholesky (LDL^T; K, M and K_eff are symmetric positive definite once the clamped
+    # rows and columns are replaced by the identity): exact to round-off, so serial and
+    # parallel runs agree to ~1e-12; half the time of LU.
+    "direct": {"ksp_type": "preonly", "pc_type": "cholesky",
+               "pc_factor_mat_solver_type": "mumps"},
     # CG with smoothed-aggregation AMG on the rigid-body near-nullspace (the dolfinx demo).
     "iterative": {"ksp_type": "cg", "ksp_rtol": 1e-12, "ksp_max_it": 5000, "pc_type": "gamg",
                   "pc_gamg_coarse_eq_limit": 1000, "mg_levels_ksp_type": "chebyshev",
@@ -154,6 +157,9 @@ class ElasticModel:
         self._facet_sets: dict[str, FacetSet] = {}
         self._ksps: dict[str, PETSc.KSP] = {}
         self._matrices: dict[str, PETSc.Mat] = {}
+        #: Wall times (s) of matrix assembly and solver set-up (factorisation), by name.
+        self.timings: dict[str, float] = {}
+        self._dynamic_solver_info: dict = {}
 
         mesh = domain.mesh
         self.gdim = gdim = mesh.geometry.dim
@@ -183,7 +189,7 @@ class ElasticModel:
         mu = fem.Constant(mesh, PETSc.ScalarType(material.shear_modulus))
         lmbda = fem.Constant(mesh, PETSc.ScalarType(material.lame_lambda))
         rho = fem.Constant(mesh, PETSc.ScalarType(material.density))
-        self._mu, self._lambda = mu, lmbda
+        self._lambda = lmbda
         # A Constant, not literals: FFCx 0.5 fails on forms where literal zeros cancel terms.
         e = fem.Constant(mesh, np.asarray(self.axis[:gdim], dtype=PETSc.ScalarType))
         self._axis_ufl = e
@@ -323,9 +329,11 @@ class ElasticModel:
     def stiffness_matrix(self) -> PETSc.Mat:
         """K with the clamped rows and columns replaced by the identity (assembled once)."""
         if "K" not in self._matrices:
+            start = time.perf_counter()
             K = fem.petsc.assemble_matrix(self._stiffness_form, bcs=self.bcs, diagonal=1.0)
             K.assemble()
             self._matrices["K"] = K
+            self.timings["stiffness_assembly_s"] = time.perf_counter() - start
         return self._matrices["K"]
 
     def mass_matrix(self, diagonal: float = 0.0) -> PETSc.Mat:
@@ -369,11 +377,13 @@ class ElasticModel:
             options[prefix + key] = value
         if self.solver_options.get("pc_type") == "gamg":
             operator.setNearNullSpace(self._rigid_body_modes())
+        start = time.perf_counter()
         ksp = PETSc.KSP().create(self.comm)
         ksp.setOperators(operator)
         ksp.setOptionsPrefix(prefix)
         ksp.setFromOptions()
-        ksp.setUp()
+        ksp.setUp()  # the factorisation (or AMG hierarchy) happens here, once
+        self.timings[f"{name}_setup_s"] = time.perf_counter() - start
         return ksp
 
     def _solver(self, name: str, operator_factory) -> PETSc.KSP:
@@ -382,10 +392,27 @@ class ElasticModel:
         return self._ksps[name]
 
     def solver_info(self) -> dict:
-        """PETSc names of the static solver (KSP, PC and factorisation package)."""
-        ksp = self._solver("static", self.stiffness_matrix)
+        """PETSc names of the linear solver: KSP, PC and factorisation package.
+
+        Read from a solver already set up (static first, else dynamic), else from the options.
+        """
+        info = {"options": self._linear_solver}
+        if "static" in self._ksps:
+            info.update(self.describe(self._ksps["static"]))
+        elif self._dynamic_solver_info:
+            info.update(self._dynamic_solver_info)
+        else:
+            info.update(ksp=self.solver_options.get("ksp_type"),
+                        pc=self.solver_options.get("pc_type"))
+            if "pc_factor_mat_solver_type" in self.solver_options:
+                info["factor_package"] = self.solver_options["pc_factor_mat_solver_type"]
+        return info
+
+    @staticmethod
+    def describe(ksp: PETSc.KSP) -> dict:
+        """KSP and PC type (and factorisation package) of a set-up solver."""
         pc = ksp.getPC()
-        info = {"ksp": ksp.getType(), "pc": pc.getType(), "options": self._linear_solver}
+        info = {"ksp": ksp.getType(), "pc": pc.getType()}
         if pc.getType() in ("lu", "cholesky"):
             info["factor_package"] = pc.getFactorSolverType()
         return info
@@ -397,7 +424,10 @@ class ElasticModel:
 
     # -- analyses -----------------------------------------------------------------------------
     def solve_static(self, load: PETSc.Vec) -> fem.Function:
-        """Solve K u = F; the result is stored in (and returned as) :attr:`u`."""
+        """Solve K u = F; the result is stored in (and returned as) :attr:`u`.
+
+        The first call sets the solver up (factorises K); later calls reuse it.
+        """
         ksp = self._solver("static", self.stiffness_matrix)
         rhs = self.apply_bc(load.copy())
         ksp.solve(rhs, self.u.vector)
@@ -416,7 +446,7 @@ class ElasticModel:
         """Lowest natural frequencies from K x = omega^2 M x (SLEPc, shift-and-invert at 0).
 
         Clamped dofs carry K_ii = 1 and M_ii = 0, so their eigenvalues are infinite and never
-        selected. The shift-and-invert solve is MUMPS LU.
+        selected. The shift-and-invert solve is a MUMPS Cholesky factorisation of K.
         """
         from slepc4py import SLEPc
 
@@ -432,7 +462,7 @@ class ElasticModel:
         st.setShift(0.0)
         st_ksp = st.getKSP()
         st_ksp.setType("preonly")
-        st_ksp.getPC().setType("lu")
+        st_ksp.getPC().setType("cholesky")  # K - 0 M = K is symmetric positive definite
         st_ksp.getPC().setFactorSolverType("mumps")
         eps.setFromOptions()
         eps.solve()
@@ -452,7 +482,8 @@ class ElasticModel:
             modes.append(mode)
             vector.destroy()
         eps.destroy()
-        return ModalResult(frequencies, modes, "SLEPc Krylov-Schur, shift-and-invert (MUMPS)")
+        return ModalResult(frequencies, modes,
+                           "SLEPc Krylov-Schur, shift-and-invert at 0 (MUMPS Cholesky)")
 
     def dynamic(self, dt: float, scheme: str = "newmark",
                 rho_infinity: float = 1.0) -> DynamicSolver:
@@ -513,12 +544,12 @@ class ElasticModel:
         return PointEvaluator(self, points)
 
     def stress_fields(self) -> tuple[fem.Function, fem.Function, fem.Function]:
-        """von Mises stress, shear stress magnitude and shear traction of :attr:`u` (DG0).
+        r"""von Mises stress, shear stress magnitude and shear traction of :attr:`u` (DG0).
 
         .. math::
-            \\sigma_{vM} = \\sqrt{\\tfrac32\\, s : s},\\quad s = \\sigma - \\tfrac13 \\mathrm{tr}
-            \\,\\sigma\\, I; \\qquad
-            \\boldsymbol\\tau = \\sigma e - (e \\cdot \\sigma e)\\, e, \\quad \\tau = |\\boldsymbol\\tau|
+            \sigma_{vM} = \sqrt{\tfrac32\, s : s},\quad s = \sigma - \tfrac13 \mathrm{tr}
+            \,\sigma\, I; \qquad
+            \boldsymbol\tau = \sigma e - (e \cdot \sigma e)\, e, \quad \tau = |\boldsymbol\tau|
 
         tau is the transverse shear stress on cross-sections normal to the member axis e
         (for the vertical pier: sqrt(sigma_xz^2 + sigma_yz^2)). In 2D (plane strain) sigma_zz
@@ -598,14 +629,14 @@ class PointEvaluator:
 
 
 class DynamicSolver:
-    """Generalised-alpha / Newmark integration of M a + C v + K u = F(t).
+    r"""Generalised-alpha / Newmark integration of M a + C v + K u = F(t).
 
     The effective operator
 
     .. math::
-        K_{eff} = \\Big[\\frac{1-\\alpha_m}{\\beta\\Delta t^2}
-                  + \\frac{(1-\\alpha_f)\\gamma}{\\beta\\Delta t}\\alpha_R\\Big] M
-                + \\Big[(1-\\alpha_f) + \\frac{(1-\\alpha_f)\\gamma}{\\beta\\Delta t}\\beta_R\\Big] K
+        K_{eff} = \Big[\frac{1-\alpha_m}{\beta\Delta t^2}
+                  + \frac{(1-\alpha_f)\gamma}{\beta\Delta t}\alpha_R\Big] M
+                + \Big[(1-\alpha_f) + \frac{(1-\alpha_f)\gamma}{\beta\Delta t}\beta_R\Big] K
 
     is built and factorised once; a step costs two matrix-vector products and one
     back-substitution. See :mod:`structure.time_schemes` for the scheme.
@@ -626,9 +657,8 @@ class DynamicSolver:
         operator = self._K.copy()
         operator.scale(c_stiff)
         operator.axpy(c_mass, self._M, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-        start = time.perf_counter()
         self._ksp = model.make_solver(operator, f"dynamic_{scheme}")
-        self.setup_time = time.perf_counter() - start
+        model._dynamic_solver_info = model.describe(self._ksp)
         self.u = model.u
         self.v = fem.Function(model.V, name="velocity")
         self.a = fem.Function(model.V, name="acceleration")

@@ -1,17 +1,17 @@
-"""Implicit time-integration parameters for M a + C v + K u = F(t) (pure Python).
+r"""Implicit time-integration parameters for M a + C v + K u = F(t) (pure Python).
 
 Both schemes share the Newmark updates
 
 .. math::
-    u_{n+1} = u_n + \\Delta t\\, v_n + \\Delta t^2 [(\\tfrac12 - \\beta) a_n + \\beta a_{n+1}],
-    \\qquad
-    v_{n+1} = v_n + \\Delta t [(1 - \\gamma) a_n + \\gamma a_{n+1}],
+    u_{n+1} = u_n + \Delta t\, v_n + \Delta t^2 [(\tfrac12 - \beta) a_n + \beta a_{n+1}],
+    \qquad
+    v_{n+1} = v_n + \Delta t [(1 - \gamma) a_n + \gamma a_{n+1}],
 
 and enforce the equation of motion at the intermediate levels of the generalised-alpha method,
 
 .. math::
-    M a_{n+1-\\alpha_m} + C v_{n+1-\\alpha_f} + K u_{n+1-\\alpha_f} = F(t_{n+1-\\alpha_f}),
-    \\qquad x_{n+1-\\alpha} = (1-\\alpha) x_{n+1} + \\alpha x_n .
+    M a_{n+1-\alpha_m} + C v_{n+1-\alpha_f} + K u_{n+1-\alpha_f} = F(t_{n+1-\alpha_f}),
+    \qquad x_{n+1-\alpha} = (1-\alpha) x_{n+1} + \alpha x_n .
 
 Newmark's average acceleration (trapezoidal) rule is alpha_m = alpha_f = 0, gamma = 1/2,
 beta = 1/4: unconditionally stable, second order, no numerical damping, period error about
@@ -43,16 +43,16 @@ class SchemeParameters:
 
 
 def scheme_parameters(scheme: str, rho_infinity: float = 1.0) -> SchemeParameters:
-    """Parameters of ``"newmark"`` (average acceleration) or ``"generalized_alpha"``.
+    r"""Parameters of ``"newmark"`` (average acceleration) or ``"generalized_alpha"``.
 
     For the generalised-alpha method (Chung & Hulbert 1993) with spectral radius at infinite
     frequency rho_inf in [0, 1]:
 
     .. math::
-        \\alpha_m = \\frac{2\\rho_\\infty - 1}{\\rho_\\infty + 1},\\quad
-        \\alpha_f = \\frac{\\rho_\\infty}{\\rho_\\infty + 1},\\quad
-        \\gamma = \\tfrac12 - \\alpha_m + \\alpha_f,\\quad
-        \\beta = \\tfrac14 (1 - \\alpha_m + \\alpha_f)^2 .
+        \alpha_m = \frac{2\rho_\infty - 1}{\rho_\infty + 1},\quad
+        \alpha_f = \frac{\rho_\infty}{\rho_\infty + 1},\quad
+        \gamma = \tfrac12 - \alpha_m + \alpha_f,\quad
+        \beta = \tfrac14 (1 - \alpha_m + \alpha_f)^2 .
 
     rho_inf = 1 reduces it to the average-acceleration rule.
     """

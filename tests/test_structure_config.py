@@ -45,6 +45,7 @@ def test_defaults_are_valid():
         ({"load": {"direction": [0, 0, 0]}}, r"structure\.load\.direction"),
         ({"load": {"force": "big"}}, r"structure\.load\.force.*expected a number"),
         ({"youngs": 1.0}, r"Unknown key 'structure\.youngs'"),
+        ({"fixed_groups": ["bottom"]}, r"structure\.fixed_groups.*'bottom'.*base"),
         ({"analysis": "dynamic", "dt": 1.0, "end_time": 0.5}, r"structure\.dt.*end_time"),
     ],
 )

@@ -302,3 +302,22 @@ def test_xdmf_fields_open_with_meshio(tmp_path, model):
     # Bending stress at the clamped root: sigma = M c / I with M = q L^2 / 2.
     root = 1e4 * L**2 / 2 * (D / 2) / BEAM.section.second_moment
     assert 0.5 * root < cell_data["von_mises_stress"][0].max() < 1.5 * root
+
+
+def test_plane_strain_bar_tip_load(tmp_path):
+    """2D bar (Turek-Hron size, 0.35 x 0.02 m) from the bar generator, plane strain, against
+    EB + Timoshenko with E' = E/(1 - nu^2) and kappa = 5/6."""
+    path, _ = cached_msh(tmp_path, "bar", length=0.35, thickness=0.02, mesh_size=0.005, order=2)
+    model = ElasticModel(read_domain(path, COMM), Material(1.4e6, 0.4, 1000.0), 2)
+    np.testing.assert_allclose(model.axis, [1.0, 0.0, 0.0], atol=1e-12)
+    end = model.facet_set("tip")
+    load = model.traction_load("tip", np.tile([0.0, 0.01 / end.total_area(), 0.0],
+                                              (end.num_local, 1)))
+    model.solve_static(load)
+    deflection = model.point_locator(np.array([[0.35, 0.01, 0.0]]))(model.u)[0, 1]
+    e_plane, shear_modulus, h = 1.4e6 / (1 - 0.4**2), 1.4e6 / 2.8, 0.02
+    reference = (0.01 * 0.35**3 / (3 * e_plane * h**3 / 12)
+                 + 0.01 * 0.35 / (5 / 6 * shear_modulus * h))
+    assert abs(deflection / reference - 1) < 0.01
+    force, _ = model.base_reaction(load)
+    np.testing.assert_allclose(force, [0.0, 0.01, 0.0], atol=1e-12)

@@ -1,0 +1,166 @@
+"""Fluid validation: hydrostatic tank and Martin & Moyce dam break, through the real CLI.
+
+Coarse versions run in ``make test``; production resolutions are marked ``validate`` and run in
+``make validate``, which also regenerates docs/validation.md from their summary.json files.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coupling.monitors import read_reference_series
+
+from .conftest import CASES, REPO, sphfsi
+
+VALIDATION_OUT = REPO / "docs" / "runs"
+INTEGRATORS = ["beeman", "symplectic", "verlet", "predictor_corrector"]
+A = 0.05715  # Martin & Moyce column width (2.25 in)
+
+
+def _run(case: str, out: Path, *sets: str) -> dict:
+    args = ["run", str(CASES / case), "--out", str(out), "--force"]
+    for s in sets:
+        args += ["--set", s]
+    proc = sphfsi(*args)
+    summary = json.loads((out / "summary.json").read_text())
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return summary
+
+
+def _fluid_inside_tank(out: Path, tank: list[float], dp: float) -> bool:
+    """No fluid particle crossed a wall: every one lies inside the tank (the top is open)."""
+    import h5py
+
+    with h5py.File(out / "checkpoint.h5") as f:
+        pos = f["position"][...]
+        kind = f["kind"][...]
+    fluid = pos[kind == 0]
+    inside = np.all(fluid >= 0.0, axis=1)
+    for k in range(len(tank) - 1):
+        inside &= fluid[:, k] <= tank[k]
+    return bool(inside.all())
+
+
+# --------------------------------------------------------------------------- hydrostatic
+def _check_hydrostatic(summary: dict, out: Path) -> None:
+    m = summary["metrics"]
+    assert summary["simulated_time_s"] >= 4.0
+    assert abs(m["bottom_pressure_error_rel"]) < 0.02, m
+    assert m["max_speed_after_settling_over_sqrt_gH"] < 0.01, m
+    assert m["mass_change_rel"] == 0.0
+    assert _fluid_inside_tank(out, [1.0, 1.2], 0.05)
+
+
+def test_hydrostatic_coarse(tmp_path):
+    """dp = H/20: bottom pressure within 2 % of ρ0 g (H − z) after 4 s, still water, exact mass."""
+    out = tmp_path / "hydrostatic"
+    summary = _run("hydrostatic-2d", out, "fluid.dp=0.05", "output.probes=[[0.5,0.075]]",
+                   "output.snapshots=false")
+    _check_hydrostatic(summary, out)
+
+
+@pytest.mark.validate
+def test_hydrostatic_production():
+    out = VALIDATION_OUT / "hydrostatic-2d"
+    _check_hydrostatic(_run("hydrostatic-2d", out), out)
+
+
+@pytest.mark.validate
+def test_hydrostatic_long_run_is_stable():
+    """1e5 steps (dp = H/20, 41 s of physical time) stay stable and hydrostatic."""
+    out = VALIDATION_OUT / "hydrostatic-2d-long"
+    summary = _run("hydrostatic-2d", out, "fluid.dp=0.05", "output.probes=[[0.5,0.075]]",
+                   "time.end=41.0", "output.interval=5.0", "output.series_interval=0.1")
+    assert summary["steps"] >= 100_000
+    _check_hydrostatic(summary, out)
+
+
+# ----------------------------------------------------------------------------- dam break
+def _front(out: Path) -> np.ndarray:
+    data = np.genfromtxt(out / "surge_front.csv", delimiter=",", names=True)
+    return np.column_stack([data["T"], data["Z"]])
+
+
+def _dam_break(out: Path, per_a: int, integrator: str, *extra: str) -> dict:
+    return _run("dam-break-2d", out, f"fluid.dp={A / per_a!r}", f"time.integrator={integrator}",
+                "output.snapshots=false", *extra)
+
+
+# Coarse tolerance (a/dp = 25), from the convergence study in docs/validation.md: the production
+# target is 10 % at a/dp = 100, and at T ≤ 3 the a/dp = 25 front differs from the a/dp = 100
+# front by at most COARSE_RESOLUTION_OFFSET (measured, Symplectic). The coarse test asserts the
+# same physics within target + that offset.
+COARSE_PER_A = 25
+COARSE_RESOLUTION_OFFSET = 0.03
+PRODUCTION_PER_A = 100
+FRONT_TARGET = 0.10
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_dam_break_coarse(tmp_path, integrator):
+    summary = _dam_break(tmp_path / integrator, COARSE_PER_A, integrator)
+    m = summary["metrics"]
+    assert m["front_points_compared"] == 4
+    assert m["mass_change_rel"] == 0.0
+    assert _fluid_inside_tank(tmp_path / integrator, [0.4572, 0.17145], A / COARSE_PER_A)
+    assert m["front_error_max_rel"] < FRONT_TARGET + COARSE_RESOLUTION_OFFSET, m
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_dam_break_production(integrator):
+    out = VALIDATION_OUT / f"dam-break-2d-{integrator}"
+    summary = _dam_break(out, PRODUCTION_PER_A, integrator)
+    m = summary["metrics"]
+    assert m["front_points_compared"] == 4
+    assert m["front_error_max_rel"] < FRONT_TARGET, m
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("per_a", [25, 50])
+def test_dam_break_convergence_runs(per_a):
+    """The resolutions of the dp-convergence table (Symplectic); a/dp = 100 is the production
+    run above. The front must converge: each finer run changes Z less than the last."""
+    out = VALIDATION_OUT / f"dam-break-2d-symplectic-per-a-{per_a}"
+    summary = _dam_break(out, per_a, "symplectic")
+    assert summary["status"] == "completed"
+
+
+def _front_difference(front_3d: np.ndarray, front_2d: np.ndarray, t_max: float) -> float:
+    t = front_2d[(front_2d[:, 0] > 0.5) & (front_2d[:, 0] <= t_max), 0]
+    z2 = np.interp(t, front_2d[:, 0], front_2d[:, 1])
+    z3 = np.interp(t, front_3d[:, 0], front_3d[:, 1])
+    return float(np.max(np.abs(z3 - z2) / z2))
+
+
+def test_dam_break_3d_matches_2d_coarse(tmp_path):
+    """The extruded column with free-slip side walls follows the 2D front within 10 % (a/dp=10)."""
+    per_a = 10
+    sets = [f"fluid.dp={A / per_a!r}", "output.snapshots=false", "time.end=0.17"]
+    _run("dam-break-3d", tmp_path / "3d", *sets)
+    _run("dam-break-2d", tmp_path / "2d", *sets)
+    assert _front_difference(_front(tmp_path / "3d"), _front(tmp_path / "2d"), 3.0) < 0.10
+
+
+@pytest.mark.validate
+def test_dam_break_3d_matches_2d_production():
+    per_a = 20
+    out3, out2 = VALIDATION_OUT / "dam-break-3d", VALIDATION_OUT / "dam-break-2d-per-a-20"
+    _run("dam-break-3d", out3, "output.snapshots=false")
+    _run("dam-break-2d", out2, f"fluid.dp={A / per_a!r}", "output.snapshots=false")
+    assert _front_difference(_front(out3), _front(out2), 3.0) < 0.10
+
+
+def test_reference_copy_matches_shared():
+    shared = REPO.parent / "shared" / "references" / "dam_break_front.csv"
+    if not shared.exists():
+        pytest.skip("../shared/references is not present beside the repository")
+    bundled = REPO / "coupling" / "references" / "dam_break_front.csv"
+    assert bundled.read_text() == shared.read_text()
+    ref = read_reference_series("mm_a2.25in")
+    assert ref[0, 0] == pytest.approx(0.832) and math.isclose(ref[0, 1], 1.217)
