@@ -7,7 +7,7 @@ Each point runs the ``cantilever-uniform`` pier (P2, static) through the structu
 fresh process, once serial and once on 2 ranks, and records the stiffness assembly, the solver
 set-up (factorisation or AMG hierarchy) and the solve. The mesh size for a target cell count
 comes from cells ~ 4929 (0.1 m / h)^3, measured on this geometry. Results go to
-``bench/results/structure.json`` (``--out``). The 2e5-cell point takes minutes and several GB:
+``bench/out/structure.json`` (``--out``). The 2e5-cell point takes minutes and several GB:
 run it once.
 
 The issue's target is a speed-up of at least 1.6 on 2 ranks at 2e5 cells. A speed-up measured
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solver", choices=("iterative", "direct"), default="iterative")
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--out", type=pathlib.Path,
-                        default=ROOT / "bench" / "results" / "structure.json")
+                        default=ROOT / "bench" / "out" / "structure.json")
     args = parser.parse_args(argv)
     work = args.out.parent / "structure_runs"
     rows = []

@@ -226,7 +226,8 @@ def structure(case_dir: Path, overrides: list[str], out: Path | None, force: boo
     log = setup_run_log(out_dir) if comm.rank == 0 else None
     start = time.perf_counter()
     metrics = run_structure(cfg.structure, out_dir, comm=comm,
-                            log=(log.info if log else (lambda *a, **k: None)))
+                            log=(log.info if log else (lambda *a, **k: None)),
+                            case_dir=cfg.case_dir)
     if comm.rank == 0:
         import numba
 

@@ -364,10 +364,13 @@ def check_geometry(cfg: CaseConfig) -> None:
                 f"entries (lower corner then upper corner)."
             )
         for k in range(dim):
-            if not (0.0 <= box[k] < box[k + dim] <= g.tank_size[k] + 1e-12):
+            # An obstacle may stand above the tank's open top (DualSPHysics' CaseDambreak).
+            top = g.tank_size[k] * (1.0 + (g.headroom if k == dim - 1 else 0.0))
+            if not (0.0 <= box[k] < box[k + dim] <= top + 1e-12):
                 raise ConfigError(
                     f"Key 'geometry.obstacles[{i}]' has value {list(box)}; along axis {k} it must "
-                    f"satisfy 0 ≤ lower < upper ≤ {g.tank_size[k]} (inside the tank)."
+                    f"satisfy 0 ≤ lower < upper ≤ {top:g} (inside the tank"
+                    + (", or its headroom" if k == dim - 1 else "") + ")."
                 )
     for i, probe in enumerate(cfg.output.probes):
         if len(probe) != dim or any(

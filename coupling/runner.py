@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import signal
 import time
 from pathlib import Path
 
@@ -133,8 +134,20 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
     progress = Progress(cfg.time.end, sim.time, particles=sim.particles.count, log=log)
     loop_start = time.perf_counter()
 
+    stop_requested: list[int] = []
+
+    def request_stop(signum, _frame) -> None:
+        # Finish the step in progress, so that the checkpoint holds a consistent state.
+        stop_requested.append(signum)
+
+    previous_handlers = {
+        sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)
+    } if _main_thread() else {}
+
     def on_step(s: Simulation) -> None:
         nonlocal next_snapshot, next_series, next_checkpoint, last_wall_checkpoint
+        if stop_requested:
+            raise KeyboardInterrupt
         if s.time >= next_series - 1e-12:
             monitor.sample(s)
             next_series = _next_time(s.time, cfg.series_interval)
@@ -163,6 +176,8 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
                   sim.time)
     finally:
         progress.close()
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
     loop_time = time.perf_counter() - loop_start
 
     if status == "completed":
@@ -202,6 +217,12 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         summary["plots"] = [p.name for p in make_plots(monitor)]
     write_json(out_dir / "summary.json", summary)
     return summary
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 def make_plots(monitor) -> list[Path]:

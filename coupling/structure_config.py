@@ -125,8 +125,8 @@ class StructureConfig:
         "static", "Analysis: `static`, `dynamic` (time integration of the load history), "
         "`modal` (natural frequencies and mode shapes), `static+modal`.", choices=ANALYSES)
     linear_solver: str = option(
-        "direct", "`direct` (MUMPS Cholesky, exact to round-off) or `iterative` (CG + GAMG with the "
-        "rigid-body near-nullspace, rtol 1e-12).", choices=("direct", "iterative"))
+        "direct", "`direct` (MUMPS Cholesky, exact to round-off) or `iterative` (CG + GAMG "
+        "with the rigid-body near-nullspace, rtol 1e-12).", choices=("direct", "iterative"))
     petsc_options: Any = option(
         {}, "Extra PETSc options overriding the linear_solver set, e.g. "
         "{ ksp_rtol = 1e-10 } (keys without the leading dash).")

@@ -180,9 +180,16 @@ def plot_fronts() -> None:
 
 
 def structure_section(lines: list[str]) -> None:
-    path = RUNS / "structure_validation.md"
-    if path.exists():
-        lines += [path.read_text(), ""]
+    """The cantilever mesh-convergence tables (P1 against P2) that `make validate` writes."""
+    lines += ["## Structure: cantilever pier (dolfinx)", ""]
+    found = False
+    for case in ("cantilever-uniform", "cantilever-tip"):
+        path = REPO / "cases" / case / "output" / "mesh_convergence.md"
+        if path.exists():
+            lines += [f"### {case}", "", path.read_text(), ""]
+            found = True
+    if not found:
+        lines += ["not run yet (`make validate`)", ""]
 
 
 def main() -> None:
@@ -202,6 +209,29 @@ def main() -> None:
         lines += [notes.read_text()]
     plot_fronts()
     (REPO / "docs" / "validation.md").write_text("\n".join(lines) + "\n")
+    update_readme_summary(lines)
+
+
+README_BEGIN = "<!-- BEGIN VALIDATION SUMMARY (python -m coupling.validation_report) -->"
+README_END = "<!-- END VALIDATION SUMMARY -->"
+
+
+def update_readme_summary(lines: list[str]) -> None:
+    """Copy the dam-break table (the paper's Table 2 with cost) into the README."""
+    start = next((i for i, line in enumerate(lines) if line.startswith("| integrator")), None)
+    if start is None:
+        return
+    end = start
+    while end < len(lines) and lines[end].startswith("|"):
+        end += 1
+    table = "\n".join(["Dam break against Martin & Moyce (a/dp = 100, T ≤ 3):", "",
+                        *lines[start:end]])
+    readme = REPO / "README.md"
+    text = readme.read_text()
+    if README_BEGIN in text and README_END in text:
+        head, rest = text.split(README_BEGIN, 1)
+        _, tail = rest.split(README_END, 1)
+        readme.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
 
 
 if __name__ == "__main__":

@@ -157,3 +157,33 @@ def test_case_copy_runs_from_elsewhere(tmp_path):
     shutil.copytree(DAM, case)
     sphfsi("run", str(case), *TINY, "--set", "time.end=0.002", check=True)
     assert (case / "output" / "summary.json").exists()
+
+
+def test_interrupt_checkpoints_a_consistent_state_and_resumes(tmp_path):
+    """SIGINT finishes the step in progress, writes the checkpoint, and --resume completes."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    out = tmp_path / "out"
+    exe = Path(sys.executable).with_name("sphfsi")
+    args = [str(exe), "run", DAM, *TINY, "--set", "time.end=5.0", "--set",
+            "output.snapshots=false", "--out", str(out)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (out / "energies.csv").exists():
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and "interrupted" in summary["reason"]
+    state, attrs, _ = read_checkpoint(out / "checkpoint.h5")
+    assert 0.0 < attrs["time"] < 5.0
+    assert np.all(np.isfinite(state["velocity"]))
+    sphfsi("run", DAM, *TINY, "--set", f"time.end={attrs['time'] + 0.005}", "--set",
+           "output.snapshots=false", "--out", str(out), "--resume", check=True)
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"

@@ -84,3 +84,13 @@ def test_cli_bad_input_exits_2_without_traceback(tmp_path):
     assert (tmp_path / "output" / "keep.txt").read_text() == "precious"
     proc = sphfsi("run", str(case), "--set", "time.integrator=verlet", "--set", "fluid.dp=9")
     assert proc.returncode == 2 and "'fluid.dp'" in proc.stderr
+
+
+def test_readme_key_reference_is_current():
+    """The README's key reference is generated from the schema; regenerate it with
+    `python -m coupling.docs` after changing a key."""
+    from coupling.docs import key_reference
+
+    from .conftest import REPO
+
+    assert key_reference() in (REPO / "README.md").read_text()

@@ -1,0 +1,205 @@
+"""`make bench`: fluid (and structure) throughput, written to bench/results.json and results.md.
+
+Each fluid configuration runs in its own subprocess, so that its peak memory is its own: the
+kernels are compiled (or loaded from the cache) and warmed up by a few steps, then a fixed
+number of steps is timed. Reported per run:
+
+- particle-steps per second, counting all particles and fluid only;
+- neighbour interactions per second (pairs inside the kernel support, summed over every rate
+  evaluation);
+- peak memory per particle (resident set size above the interpreter's baseline);
+- rate evaluations per step of the integrator.
+
+Speed is measured here, never asserted in tests. Compare rows of one run, not across machines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+A = 0.05715
+
+TARGET_CASEDAMBREAK = 4.25e5
+TARGET_2D_1E5_SYMPLECTIC = 1.5e6
+
+
+def dam_break_2d(per_a: float, integrator: str = "symplectic") -> dict:
+    return {"case": "dam-break-2d", "sets": [f"fluid.dp={A / per_a!r}",
+                                             f"time.integrator={integrator}"]}
+
+
+def dam_break_3d(per_a: float) -> dict:
+    return {"case": "dam-break-3d", "sets": [f"fluid.dp={A / per_a!r}"]}
+
+
+CASE_DAMBREAK = {
+    # DualSPHysics examples/main/01_DamBreak "CaseDambreak": tank 1.6 x 0.67 x 0.4 m, water
+    # 0.4 x 0.67 x 0.3 m, obstacle 0.12 x 0.12 x 0.45 m at x = 0.9-1.02, y = 0.24-0.36.
+    "case": "dam-break-3d",
+    "sets": [
+        "case.type=tank", "geometry.tank_size=[1.6,0.67,0.4]",
+        "geometry.water_origin=[0.0,0.0,0.0]", "geometry.water_size=[0.4,0.67,0.3]",
+        "geometry.obstacles=[[0.9,0.24,0.0,1.02,0.36,0.45]]", "geometry.headroom=0.5",
+        "fluid.dp=0.0085", "fluid.h_factor=1.7320508075688772", "fluid.kernel=cubic_spline",
+        "time.integrator=verlet", "fluid.viscosity=artificial", "fluid.alpha=0.1",
+        "fluid.density_diffusion=fourtakas", "fluid.delta=0.1", "walls.type=dbc",
+        "walls.layers=1", "fluid.c0=34.17",
+    ],
+    "steps": 150,
+}
+
+
+def configurations(quick: bool) -> list[dict]:
+    runs = []
+    sizes_2d = [(29, "2d-1e4"), (100, "2d-1e5"), (300, "2d-1e6")]
+    for per_a, label in sizes_2d[: 2 if quick else 3]:
+        runs.append({"name": f"dam-break-{label}-symplectic", **dam_break_2d(per_a)})
+    for integrator in ("beeman", "verlet", "predictor_corrector"):
+        runs.append({"name": f"dam-break-2d-1e5-{integrator}", **dam_break_2d(100, integrator)})
+    runs.append({"name": "casedambreak-dualsphysics", **CASE_DAMBREAK})
+    for per_a, label in [(9, "3d-1e4"), (20, "3d-1e5"), (34, "3d-5e5")][: 2 if quick else 3]:
+        runs.append({"name": f"dam-break-{label}", **dam_break_3d(per_a)})
+    return runs
+
+
+def measure_one(spec: dict) -> dict:
+    """Runs inside the subprocess: build, warm up, time."""
+    baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    from coupling.config import load_case
+    from coupling.runner import build_simulation
+
+    cfg = load_case(REPO / "cases" / spec["case"], spec["sets"])
+    sim = build_simulation(cfg)
+    t0 = time.perf_counter()
+    sim.start()
+    for _ in range(3):
+        sim.step()
+    warm = time.perf_counter() - t0
+    n = sim.particles.count
+    steps = spec.get("steps") or max(20, min(400, int(4e7 / n)))
+    interactions0 = sim.interactions
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    elapsed = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    import numba
+
+    return {
+        "name": spec["name"],
+        "dimension": cfg.dim,
+        "integrator": cfg.time.integrator,
+        "walls": cfg.walls.type,
+        "particles": n,
+        "fluid_particles": sim.particles.fluid_count,
+        "steps_timed": steps,
+        "seconds": elapsed,
+        "warmup_seconds": warm,
+        "rate_evaluations_per_step": sim.integrator.evaluations_per_step,
+        "particle_steps_per_s": steps * n / elapsed,
+        "fluid_particle_steps_per_s": steps * sim.particles.fluid_count / elapsed,
+        "neighbour_interactions_per_s": (sim.interactions - interactions0) / elapsed,
+        "peak_memory_bytes_per_particle": (peak - baseline) / n,
+        "threads": numba.get_num_threads(),
+    }
+
+
+def run_subprocess(spec: dict) -> dict:
+    proc = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)],
+                          capture_output=True, text=True, cwd=REPO)
+    if proc.returncode != 0:
+        return {"name": spec["name"], "error": proc.stderr[-2000:]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def markdown(results: list[dict]) -> str:
+    lines = [
+        "| run | dim | integrator (evals/step) | particles | particle-steps/s | fluid "
+        "particle-steps/s | interactions/s | bytes/particle | s per 1e6 particle-steps |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        if "error" in r:
+            lines.append(f"| {r['name']} | failed: see results.json |")
+            continue
+        lines.append(
+            f"| {r['name']} | {r['dimension']} | {r['integrator']} "
+            f"({r['rate_evaluations_per_step']}) | {r['particles']} | "
+            f"{r['particle_steps_per_s']:.3g} | {r['fluid_particle_steps_per_s']:.3g} | "
+            f"{r['neighbour_interactions_per_s']:.3g} | "
+            f"{r['peak_memory_bytes_per_particle']:.0f} | "
+            f"{1e6 / r['particle_steps_per_s']:.3g} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--one", help=argparse.SUPPRESS)
+    parser.add_argument("--quick", action="store_true", help="skip the largest sizes")
+    parser.add_argument("--only", default="", help="comma-separated run names")
+    parser.add_argument("--no-structure", action="store_true")
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(measure_one(json.loads(args.one))))
+        return
+    specs = configurations(args.quick)
+    if args.only:
+        wanted = set(args.only.split(","))
+        specs = [s for s in specs if s["name"] in wanted]
+    results = []
+    for spec in specs:
+        result = run_subprocess(spec)
+        results.append(result)
+        rate = result.get("particle_steps_per_s", math.nan)
+        print(f"{spec['name']}: {rate:.3g} particle-steps/s", flush=True)
+    by_name = {r["name"]: r for r in results}
+    targets = {}
+    if "casedambreak-dualsphysics" in by_name and "error" not in by_name[
+            "casedambreak-dualsphysics"]:
+        got = by_name["casedambreak-dualsphysics"]["particle_steps_per_s"]
+        targets["casedambreak_particle_steps_per_s"] = {
+            "target": TARGET_CASEDAMBREAK, "measured": got, "met": got >= TARGET_CASEDAMBREAK}
+    if "dam-break-2d-1e5-symplectic" in by_name and "error" not in by_name[
+            "dam-break-2d-1e5-symplectic"]:
+        got = by_name["dam-break-2d-1e5-symplectic"]["particle_steps_per_s"]
+        targets["dam_break_2d_1e5_symplectic_particle_steps_per_s"] = {
+            "target": TARGET_2D_1E5_SYMPLECTIC, "measured": got,
+            "met": got >= TARGET_2D_1E5_SYMPLECTIC}
+    structure = None
+    if not args.no_structure and (REPO / "bench" / "bench_structure.py").exists():
+        proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_structure.py")],
+                              capture_output=True, text=True, cwd=REPO)
+        structure = {"returncode": proc.returncode, "stdout_tail": proc.stdout[-3000:]}
+    out = {
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "timestamp_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "fluid": results,
+        "targets": targets,
+        "structure": structure,
+    }
+    from coupling.output import provenance
+
+    out["provenance"] = provenance(results[0].get("threads", 0) if results else 0)
+    (REPO / "bench" / "results.json").write_text(json.dumps(out, indent=2))
+    (REPO / "bench" / "results.md").write_text(
+        "# Benchmark\n\nGenerated by `make bench`.\n\n" + markdown(results) + "\n\n"
+        + "\n".join(f"- {k}: measured {v['measured']:.3g}, target {v['target']:.3g}, "
+                    f"{'met' if v['met'] else 'NOT met'}" for k, v in targets.items()) + "\n"
+    )
+    print(markdown(results))
+
+
+if __name__ == "__main__":
+    main()
