@@ -62,22 +62,25 @@ CASE_DAMBREAK = {
 
 def configurations(quick: bool) -> list[dict]:
     runs = []
-    sizes_2d = [(29, "2d-1e4"), (100, "2d-1e5"), (300, "2d-1e6")]
+    sizes_2d = [(70, "2d-1e4"), (220, "2d-1e5"), (700, "2d-1e6")]
     for per_a, label in sizes_2d[: 2 if quick else 3]:
         runs.append({"name": f"dam-break-{label}-symplectic", **dam_break_2d(per_a)})
     for integrator in ("beeman", "verlet", "predictor_corrector"):
-        runs.append({"name": f"dam-break-2d-1e5-{integrator}", **dam_break_2d(100, integrator)})
+        runs.append({"name": f"dam-break-2d-1e5-{integrator}", **dam_break_2d(220, integrator)})
     runs.append({"name": "casedambreak-dualsphysics", **CASE_DAMBREAK})
-    for per_a, label in [(9, "3d-1e4"), (20, "3d-1e5"), (34, "3d-5e5")][: 2 if quick else 3]:
+    for per_a, label in [(8, "3d-1e4"), (17, "3d-1e5"), (30, "3d-5e5")][: 2 if quick else 3]:
         runs.append({"name": f"dam-break-{label}", **dam_break_3d(per_a)})
     return runs
 
 
 def measure_one(spec: dict) -> dict:
     """Runs inside the subprocess: build, warm up, time."""
-    baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     from coupling.config import load_case
     from coupling.runner import build_simulation
+
+    # Memory above the interpreter with every module imported; the kernels' compilation or
+    # cache loading (tens of MB, independent of N) is still counted, so small runs overstate it.
+    baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
     cfg = load_case(REPO / "cases" / spec["case"], spec["sets"])
     sim = build_simulation(cfg)

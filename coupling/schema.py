@@ -131,7 +131,9 @@ def _check_range(value: Any, meta: dict, key: str) -> None:
                     f"Key '{key}' has value {value!r}; it must be greater than {lo}{unit}."
                 )
             if not meta.get("exclusive_minimum") and v < lo:
-                raise ConfigError(f"Key '{key}' has value {value!r}; it must be at least {lo}{unit}.")
+                raise ConfigError(
+                    f"Key '{key}' has value {value!r}; it must be at least {lo}{unit}."
+                )
         if hi is not None and v > hi:
             raise ConfigError(f"Key '{key}' has value {value!r}; it must be at most {hi}{unit}.")
 

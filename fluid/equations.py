@@ -52,17 +52,18 @@ def tait_coefficient(c0: float, rho0: float, gamma: float = TAIT_GAMMA) -> float
 
 @njit(cache=True, inline="always")
 def artificial_viscosity(
-    vdotx: float, r2ab: float, hab: float, cbar: float, rhobar: float, alpha: float
+    vdotx: float, mu: float, cbar: float, rhobar: float, alpha: float
 ) -> float:
     r"""Monaghan artificial viscosity Π_ab (Monaghan 1992; paper eqs. 9–11).
 
     .. math::
         Π_{ab} = \frac{-α \bar c_{ab} μ_{ab}}{\bar ρ_{ab}} \text{ if } v_{ab}·x_{ab} < 0,
         \text{ else } 0;\qquad μ_{ab} = \frac{h\, v_{ab}·x_{ab}}{r_{ab}^2 + η^2},\ η^2 = 0.01h^2
+
+    ``mu`` is μ_ab, which the pair loop also needs for the time step.
     """
     if vdotx >= 0.0:
         return 0.0
-    mu = hab * vdotx / (r2ab + 0.01 * hab * hab)
     return -alpha * cbar * mu / rhobar
 
 
@@ -107,8 +108,8 @@ def hydrostatic_density_difference(
 
 @njit(cache=True, inline="always")
 def density_diffusion(
-    drho_dynamic_ba: float, xdotdw: float, r2ab: float, hab: float, c0: float, delta: float,
-    volume_b: float,
+    drho_dynamic_ba: float, xdotdw: float, inv_r2_eta2: float, hab: float, c0: float,
+    delta: float, volume_b: float,
 ) -> float:
     r"""Density-diffusion term of one pair (Molteni & Colagrossi 2009; Fourtakas et al. 2019).
 
@@ -118,11 +119,9 @@ def density_diffusion(
 
     ρ^H_ba = 0 gives Molteni & Colagrossi's form; the Fourtakas form removes the hydrostatic
     part so that a fluid at rest stays at rest. It is a Brookshaw Laplacian of ρ, so the sign
-    raises ρ_a where its neighbours are denser.
+    raises ρ_a where its neighbours are denser. ``inv_r2_eta2`` is 1/(r² + η²).
     """
-    return -2.0 * delta * hab * c0 * drho_dynamic_ba * xdotdw * volume_b / (
-        r2ab + 0.01 * hab * hab
-    )
+    return -2.0 * delta * hab * c0 * drho_dynamic_ba * xdotdw * volume_b * inv_r2_eta2
 
 
 @njit(cache=True, parallel=True)

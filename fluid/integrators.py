@@ -107,7 +107,9 @@ def _verlet_update(kind, position, velocity, density, acceleration, density_rate
             continue
         for k in range(dim):
             v_n = velocity[i, k]
-            position[i, k] += dt * (v_n + xsph_eps * xsph[i, k]) + 0.5 * dt * dt * acceleration[i, k]
+            position[i, k] += (
+                dt * (v_n + xsph_eps * xsph[i, k]) + 0.5 * dt * dt * acceleration[i, k]
+            )
             if euler:
                 velocity[i, k] = v_n + dt * acceleration[i, k]
             else:
@@ -364,7 +366,9 @@ INTEGRATORS: dict[str, type[Integrator]] = {
 }
 
 
-def make_integrator(name: str, xsph_eps: float = 0.0, verlet_euler_interval: int = 40) -> Integrator:
+def make_integrator(
+    name: str, xsph_eps: float = 0.0, verlet_euler_interval: int = 40
+) -> Integrator:
     """The integrator called ``name`` (one of :data:`INTEGRATORS`)."""
     if name == "verlet":
         return Verlet(xsph_eps, verlet_euler_interval)

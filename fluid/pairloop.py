@@ -4,8 +4,8 @@ Each loop is a gather over the cell list (see :mod:`fluid.neighbours`): particle
 neighbours b in a fixed order, so the result does not depend on the thread count.
 
 The loops here are templates: plain functions that read the physics switches (``KERNEL_ID``,
-``VISCOSITY_ID``, ``DIFFUSION_ID``, ``XSPH_ON``, ``DBC_WALLS``) and the dimension ``DIM`` as
-module constants. The
+``VISCOSITY_ID``, ``DIFFUSION_ID``, ``XSPH_ON``, ``DBC_WALLS``), the dimension ``DIM`` and the
+cell-search reach ``CELL_REACH`` as module constants. The
 ``*_kernel`` getters compile one specialisation per combination with :mod:`fluid.specialise`,
 in which the switched-off terms do not exist.
 
@@ -27,7 +27,7 @@ from fluid.equations import (
     tait_density,
 )
 from fluid.kernels import kernel_dw_dr, kernel_w
-from fluid.neighbours import cell_coordinates
+from fluid.neighbours import cell_coordinates, cell_reach
 from fluid.specialise import specialise
 
 FLUID = 0
@@ -50,6 +50,16 @@ DIFFUSION_IDS = {
 WALLS_DBC = 0
 WALLS_ADAMI = 1
 WALL_IDS = {"dbc": WALLS_DBC, "adami": WALLS_ADAMI}
+
+# Template switches. These values only let the templates run as plain Python (in tests or a
+# debugger); each specialised copy made by fluid.specialise sets its own.
+DIM = 2
+CELL_REACH = 1
+KERNEL_ID = 0
+VISCOSITY_ID = VISCOSITY_ARTIFICIAL
+DIFFUSION_ID = DIFFUSION_NONE
+XSPH_ON = 0
+DBC_WALLS = 0
 
 
 def fluid_rates(
@@ -95,54 +105,57 @@ def fluid_rates(
         xs0 = 0.0
         xs1 = 0.0
         xs2 = 0.0
+        xa0 = position[a, 0]
+        xa1 = position[a, 1]
+        xa2 = position[a, 2] if dim == 3 else 0.0
+        va0 = velocity[a, 0]
+        va1 = velocity[a, 1]
+        va2 = velocity[a, 2] if dim == 3 else 0.0
         cx, cy, cz = cell_coordinates(cell_index[a], nx, ny)
-        x_lo = max(cx - 1, 0)
-        x_hi = min(cx + 1, nx - 1)
-        for zz in range(max(cz - 1, 0), min(cz + 1, nz - 1) + 1):
-            for yy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+        x_lo = max(cx - CELL_REACH, 0)
+        x_hi = min(cx + CELL_REACH, nx - 1)
+        for zz in range(max(cz - CELL_REACH, 0), min(cz + CELL_REACH, nz - 1) + 1):
+            for yy in range(max(cy - CELL_REACH, 0), min(cy + CELL_REACH, ny - 1) + 1):
                 row = nx * (yy + ny * zz)
                 for slot in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
                     b = order[slot]
-                    if b == a:
+                    dx0 = xa0 - position[b, 0]
+                    dx1 = xa1 - position[b, 1]
+                    dx2 = xa2 - position[b, 2] if dim == 3 else 0.0
+                    r2 = dx0 * dx0 + dx1 * dx1 + dx2 * dx2
+                    if r2 >= support2 or b == a:
                         continue
                     kind_b = kind[b]
                     if kind_a != FLUID and kind_b != FLUID:
                         continue
-                    dx0 = position[a, 0] - position[b, 0]
-                    dx1 = position[a, 1] - position[b, 1]
-                    dx2 = position[a, 2] - position[b, 2] if dim == 3 else 0.0
-                    r2 = dx0 * dx0 + dx1 * dx1 + dx2 * dx2
-                    if r2 >= support2:
-                        continue
                     count += 1
                     r = math.sqrt(r2)
-                    q = r * inv_h
-                    dwdr = kernel_dw_dr(KERNEL_ID, q, h, alpha_d)
-                    f = dwdr / r if r > 0.0 else 0.0
+                    inv_r2_eta2 = 1.0 / (r2 + eta2)
+                    f = kernel_dw_dr(KERNEL_ID, r * inv_h, h, alpha_d) / r
                     g0 = f * dx0
                     g1 = f * dx1
                     g2 = f * dx2
                     m_b = mass[b]
                     rho_b = density[b]
                     # Continuity with the prescribed velocity of b (zero flux through walls).
-                    dv0 = velocity[a, 0] - velocity[b, 0]
-                    dv1 = velocity[a, 1] - velocity[b, 1]
-                    dv2 = velocity[a, 2] - velocity[b, 2] if dim == 3 else 0.0
+                    dv0 = va0 - velocity[b, 0]
+                    dv1 = va1 - velocity[b, 1]
+                    dv2 = va2 - velocity[b, 2] if dim == 3 else 0.0
                     drho += m_b * (dv0 * g0 + dv1 * g1 + dv2 * g2)
                     if kind_a != FLUID:
                         continue
                     if kind_b != FLUID:
-                        dv0 = velocity[a, 0] - velocity_viscous[b, 0]
-                        dv1 = velocity[a, 1] - velocity_viscous[b, 1]
-                        dv2 = velocity[a, 2] - velocity_viscous[b, 2] if dim == 3 else 0.0
+                        dv0 = va0 - velocity_viscous[b, 0]
+                        dv1 = va1 - velocity_viscous[b, 1]
+                        dv2 = va2 - velocity_viscous[b, 2] if dim == 3 else 0.0
                     vdotx = dv0 * dx0 + dv1 * dx1 + dv2 * dx2
-                    mu = abs(h * vdotx / (r2 + eta2))
-                    if mu > mu_max:
-                        mu_max = mu
+                    mu = h * vdotx * inv_r2_eta2
+                    if abs(mu) > mu_max:
+                        mu_max = abs(mu)
                     coeff = p_over_rho2_a + pressure[b] / (rho_b * rho_b)
                     if VISCOSITY_ID == VISCOSITY_ARTIFICIAL:
                         coeff += artificial_viscosity(
-                            vdotx, r2, h, 0.5 * (c_a + sound[b]), 0.5 * (rho_a + rho_b), alpha
+                            vdotx, mu, 0.5 * (c_a + sound[b]), 0.5 * (rho_a + rho_b), alpha
                         )
                     acc0 -= m_b * coeff * g0
                     acc1 -= m_b * coeff * g1
@@ -165,10 +178,10 @@ def fluid_rates(
                                     gdotx, rho0, b_coeff, gamma
                                 )
                             drho += density_diffusion(
-                                drho_ba, xdotdw, r2, h, c0, delta, m_b / rho_b
+                                drho_ba, xdotdw, inv_r2_eta2, h, c0, delta, m_b / rho_b
                             )
                         if XSPH_ON:
-                            wab = kernel_w(KERNEL_ID, q, alpha_d)
+                            wab = kernel_w(KERNEL_ID, r * inv_h, alpha_d)
                             s = m_b / (0.5 * (rho_a + rho_b)) * wab
                             xs0 -= s * dv0
                             xs1 -= s * dv1
@@ -220,10 +233,10 @@ def adami_wall_state(
         sv1 = 0.0
         sv2 = 0.0
         cx, cy, cz = cell_coordinates(cell_index[w], nx, ny)
-        x_lo = max(cx - 1, 0)
-        x_hi = min(cx + 1, nx - 1)
-        for zz in range(max(cz - 1, 0), min(cz + 1, nz - 1) + 1):
-            for yy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+        x_lo = max(cx - CELL_REACH, 0)
+        x_hi = min(cx + CELL_REACH, nx - 1)
+        for zz in range(max(cz - CELL_REACH, 0), min(cz + CELL_REACH, nz - 1) + 1):
+            for yy in range(max(cy - CELL_REACH, 0), min(cy + CELL_REACH, ny - 1) + 1):
                 row = nx * (yy + ny * zz)
                 for slot in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
                     f = order[slot]
@@ -312,7 +325,8 @@ def fluid_rates_kernel(dim: int, kernel_id: int, viscosity_id: int, diffusion_id
     """The :func:`fluid_rates` loop specialised for one dimension and choice of physics."""
     return specialise(
         fluid_rates,
-        {"DIM": dim, "KERNEL_ID": kernel_id, "VISCOSITY_ID": viscosity_id,
+        {"DIM": dim, "CELL_REACH": cell_reach(dim), "KERNEL_ID": kernel_id,
+         "VISCOSITY_ID": viscosity_id,
          "DIFFUSION_ID": diffusion_id, "XSPH_ON": int(xsph_on), "DBC_WALLS": int(dbc_walls)},
         helper_modules=_HELPERS,
     )
@@ -320,8 +334,8 @@ def fluid_rates_kernel(dim: int, kernel_id: int, viscosity_id: int, diffusion_id
 
 def adami_wall_kernel(dim: int, kernel_id: int):
     """The :func:`adami_wall_state` loop specialised for one dimension and kernel."""
-    return specialise(adami_wall_state, {"DIM": dim, "KERNEL_ID": kernel_id},
-                      helper_modules=_HELPERS)
+    return specialise(adami_wall_state, {"DIM": dim, "CELL_REACH": cell_reach(dim),
+                                         "KERNEL_ID": kernel_id}, helper_modules=_HELPERS)
 
 
 def shepard_probe_kernel(kernel_id: int):

@@ -16,7 +16,7 @@ from numba import njit, prange
 from fluid.equations import stable_time_step, tait_coefficient, update_pressure
 from fluid.integrators import Integrator, make_integrator
 from fluid.kernels import KERNEL_IDS, SUPPORT_RADIUS_OVER_H, kernel_normalisation
-from fluid.neighbours import CellGrid, CellList
+from fluid.neighbours import CellGrid, CellList, cell_reach
 from fluid.pairloop import (
     DIFFUSION_IDS,
     VISCOSITY_IDS,
@@ -174,7 +174,7 @@ class Simulation:
         support = SUPPORT_RADIUS_OVER_H * scheme.h
         lower = np.asarray(domain_lower, dtype=float) - 1e-9
         upper = np.asarray(domain_upper, dtype=float) + 1e-9
-        self.grid = CellGrid.covering(lower, upper, support)
+        self.grid = CellGrid.covering(lower, upper, support, cell_reach(self.dim))
         self.cells = CellList(self.grid, particles.count)
         self.kernel_id = KERNEL_IDS[scheme.kernel]
         self.viscosity_id = VISCOSITY_IDS[scheme.viscosity]
@@ -245,7 +245,8 @@ class Simulation:
                         s.c0)
         if self.wall_id == WALLS_ADAMI:
             self._adami_wall_state(
-                self._boundary, p.position, p.velocity, p.density, p.pressure, p.kind, self.wall_acceleration,
+                self._boundary, p.position, p.velocity, p.density, p.pressure, p.kind,
+                self.wall_acceleration,
                 cell_index, order, cell_start, nx, ny, nz,
                 s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, s.no_slip,
                 self.velocity_viscous,
@@ -255,7 +256,8 @@ class Simulation:
             velocity_viscous = p.velocity
         r = self.rates
         self._fluid_rates(
-            self._active, p.position, p.velocity, velocity_viscous, p.density, p.pressure, self.sound,
+            self._active, p.position, p.velocity, velocity_viscous, p.density, p.pressure,
+            self.sound,
             p.mass, p.kind, cell_index, order, cell_start, nx, ny, nz,
             s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, s.c0, s.alpha, s.nu, s.delta,
             self.gravity, r.acceleration, r.density_rate, r.xsph_velocity, r.max_mu,

@@ -60,7 +60,8 @@ def test_bad_input_is_named(tmp_path, text, fragments):
 
 def test_set_overrides_are_validated_like_the_file(tmp_path):
     case = _case(tmp_path, "")
-    cfg = load_case(case, ["time.end=0.25", "fluid.kernel=wendland_c2", "output.probes=[[0.1,0.1]]"])
+    cfg = load_case(case, ["time.end=0.25", "fluid.kernel=wendland_c2",
+                           "output.probes=[[0.1,0.1]]"])
     assert cfg.time.end == 0.25
     assert cfg.fluid.kernel == "wendland_c2"
     assert cfg.output.probes == ((0.1, 0.1),)

@@ -24,7 +24,7 @@ from fluid.geometry import build_tank
 from fluid.simulation import SchemeParameters, Simulation
 
 
-@njit(cache=True)
+@njit
 def _eos(rho, rho0, b, gamma):
     return tait_pressure(rho, rho0, b, gamma), tait_density(tait_pressure(rho, rho0, b, gamma),
                                                             rho0, b, gamma)
@@ -47,8 +47,8 @@ def test_artificial_viscosity():
     mu = h * vdotx / (r2 + 0.01 * h * h)
     expected = -alpha * c * mu / rho
     f = artificial_viscosity
-    assert f(vdotx, r2, h, c, rho, alpha) == pytest.approx(expected)
-    assert f(-vdotx, r2, h, c, rho, alpha) == 0.0  # receding pair: no viscosity
+    assert f(vdotx, mu, c, rho, alpha) == pytest.approx(expected)
+    assert f(-vdotx, -mu, c, rho, alpha) == 0.0  # receding pair: no viscosity
 
 
 def test_laminar_viscosity_factor():
@@ -74,7 +74,9 @@ def test_hydrostatic_density_difference_matches_tait():
 
 def test_density_diffusion_sign():
     """Diffusion raises ρ_a when its neighbour is denser (x·∇W < 0)."""
-    assert density_diffusion(5.0, -1.0, 1e-4, 0.01, 20.0, 0.1, 1e-6) > 0.0
+    value = density_diffusion(5.0, -1.0, 1.0 / 1e-4, 0.01, 20.0, 0.1, 1e-6)
+    assert value == pytest.approx(-2.0 * 0.1 * 0.01 * 20.0 * 5.0 * -1.0 * 1e-6 / 1e-4)
+    assert value > 0.0
 
 
 def test_time_step_criteria():

@@ -17,12 +17,12 @@ from fluid.kernels import (
 KERNELS = [CUBIC_SPLINE, WENDLAND_C2]
 
 
-@njit(cache=True)
+@njit
 def _w(kernel_id, q, alpha):
     return kernel_w(kernel_id, q, alpha)
 
 
-@njit(cache=True)
+@njit
 def _dw(kernel_id, q, h, alpha):
     return kernel_dw_dr(kernel_id, q, h, alpha)
 

@@ -13,18 +13,20 @@ from fluid.neighbours import (
 )
 
 
+@pytest.mark.parametrize("reach", [1, 2])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_cell_list_matches_brute_force(dim):
+def test_cell_list_matches_brute_force(dim, reach):
     rng = np.random.default_rng(7)
     n = 1500 if dim == 2 else 2500
     pos = rng.uniform(0.0, 1.0, (n, dim))
     support = 0.09 if dim == 2 else 0.15
-    grid = CellGrid.covering(np.zeros(dim), np.ones(dim), support)
+    grid = CellGrid.covering(np.zeros(dim), np.ones(dim), support, reach)
     cells = CellList(grid, n)
     assert cells.build(pos) == -1
     cell_index, order, cell_start = cells.arrays(n)
     nx, ny, nz = grid.shape
-    fast = count_pairs_cell_list(pos, support, cell_index, order, cell_start, nx, ny, nz)
+    fast = count_pairs_cell_list(pos, support, cell_index, order, cell_start, nx, ny, nz,
+                                 reach)
     slow = count_pairs_brute_force(pos, support)
     np.testing.assert_array_equal(fast, slow)
     assert slow.sum() > 10 * n  # the test exercises real neighbourhoods
