@@ -97,10 +97,11 @@ class Monitor:
             self.probe_series.close()
 
     def metrics(self, sim: Simulation) -> dict:
-        mass = float(np.sum(sim.particles.mass))
+        p = sim.particles
+        mass = float(np.sum(p.mass[p.kind == FLUID]))
         return {
-            "total_mass_kg": mass,
-            "mass_change_rel": (mass - sim.initial_mass) / sim.initial_mass,
+            "fluid_mass_kg": mass,
+            "mass_change_rel": (mass - sim.initial_fluid_mass) / sim.initial_fluid_mass,
             "max_speed_m_s": sim.max_speed(),
         }
 

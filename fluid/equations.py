@@ -91,6 +91,13 @@ def hydrostatic_density_difference(
     With gravity (0, -g), x = ρ0 g z_ab / B, z_ab = z_a − z_b: the density that b has in excess
     of a in a fluid at hydrostatic rest.
 
+    The pair loop calls it with ρ0 → ρ_a and B → B + P_a, which gives the exact Tait density
+    difference of two particles at rest, ρ0(1 + (P_a + ρ_a g z_ab)/B)^{1/γ} − ρ_a, at any depth.
+    Fourtakas' eq. 8 is this with P_a = 0: a linearisation about the free surface whose residual
+    grows with depth as P_a/B (5 % of ρ^H at the floor of a 0.4 m tank with c0 = 10 sqrt(gH)).
+    That residual does not cancel next to a wall, where it pumped density into the first fluid
+    layer: over 41 s of a hydrostatic tank the bottom pressure error grew from 1.9 % to 3.5 %.
+
     Inside a kernel support |x| ≤ 2γ g h / c0², which is below 1e-3 for any weakly compressible
     set-up, so the power is evaluated by its Taylor series to fourth order (relative error
     below 0.2·x⁴, i.e. round-off): a power per pair would cost about a third of the pair loop.

@@ -174,8 +174,10 @@ def fluid_rates(
                                 gdotx = gravity[0] * dx0 + gravity[1] * dx1
                                 if dim == 3:
                                     gdotx += gravity[2] * dx2
+                                # Fourtakas' ρ^H_ba, taken about a's own pressure: exact for
+                                # a fluid at rest at any depth (see equations.py).
                                 drho_ba -= hydrostatic_density_difference(
-                                    gdotx, rho0, b_coeff, gamma
+                                    gdotx, rho_a, b_coeff + p_a, gamma
                                 )
                             drho += density_diffusion(
                                 drho_ba, xdotdw, inv_r2_eta2, h, c0, delta, m_b / rho_b

@@ -197,7 +197,7 @@ class Simulation:
         self.sound = np.zeros(n)
         self.velocity_viscous = np.zeros_like(particles.velocity)
         self.wall_acceleration = np.zeros_like(particles.velocity)
-        self.initial_mass = float(np.sum(particles.mass))
+        self.initial_fluid_mass = float(np.sum(particles.mass[particles.kind == FLUID]))
         self._started = False
         self._index_lists()
 

@@ -187,3 +187,23 @@ def test_interrupt_checkpoints_a_consistent_state_and_resumes(tmp_path):
     sphfsi("run", DAM, *TINY, "--set", f"time.end={attrs['time'] + 0.005}", "--set",
            "output.snapshots=false", "--out", str(out), "--resume", check=True)
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+def test_alternative_physics_run_and_keep_water_in_the_tank(tmp_path):
+    """The other choices (DBC walls, Wendland C2, Morris laminar viscosity, XSPH, Molteni
+    diffusion, 3D) compile into their own loops and run: exact mass, no fluid through a wall."""
+    out = tmp_path / "out"
+    summary_sets = ["walls.type=dbc", "fluid.kernel=wendland_c2", "fluid.viscosity=laminar",
+                    "fluid.nu=1e-4", "fluid.xsph_eps=0.5", "fluid.density_diffusion=molteni",
+                    "time.end=0.03", "output.snapshots=false", "output.plots=false"]
+    args = ["run", DAM, *TINY, "--out", str(out)]
+    for s in summary_sets:
+        args += ["--set", s]
+    sphfsi(*args, check=True)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["metrics"]["mass_change_rel"] == 0.0
+    state, _, _ = read_checkpoint(out / "checkpoint.h5")
+    fluid = state["position"][state["kind"] == 0]
+    assert fluid[:, 0].min() > 0.0 and fluid[:, 1].min() > 0.0
+    # The front has moved: the column is collapsing under gravity.
+    assert summary["metrics"]["max_speed_m_s"] > 0.3
