@@ -133,11 +133,12 @@ def _dam_break(out: Path, per_a: int, integrator: str, *extra: str) -> dict:
                 "output.snapshots=false", *extra)
 
 
-# The coarse tolerance (a/dp = 25) comes from the dp-convergence study (docs/validation.md): at
-# the reference points the a/dp = 25 front lies 2.3–3.4 % (of Z) below the a/dp = 100 front, so
-# the coarse run is held to the production target plus that offset.
+# The coarse tolerance (a/dp = 25) comes from the dp-convergence study (docs/validation.md,
+# Symplectic): at the reference points the a/dp = 25 front lies 2.3–3.6 % (of Z) below the
+# a/dp = 100 front (max errors 14.6 %, 16.3 %, 16.8 % at a/dp = 25, 50, 100: converging), so the
+# coarse run is held to the production target plus that offset.
 COARSE_PER_A = 25
-COARSE_RESOLUTION_OFFSET = 0.034
+COARSE_RESOLUTION_OFFSET = 0.036
 PRODUCTION_PER_A = 100
 FRONT_TARGET = 0.10
 FRONT_MISS_REASON = (
@@ -157,7 +158,7 @@ def coarse_runs(tmp_path_factory):
 
 
 @pytest.mark.xfail(strict=True, reason=FRONT_MISS_REASON.format(measured="14.6 % (a/dp = 25, "
-                   "all four integrators)", target="13.4 % (10 % + 3.4 % resolution offset)"))
+                   "all four integrators)", target="13.6 % (10 % + 3.6 % resolution offset)"))
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test_dam_break_coarse_against_martin_moyce(coarse_runs, integrator):
     m = coarse_runs[integrator][0]["metrics"]
@@ -189,7 +190,8 @@ def test_dam_break_coarse_physics(coarse_runs):
 
 @pytest.mark.validate
 @pytest.mark.xfail(strict=True, reason=FRONT_MISS_REASON.format(
-    measured="16.9 % (a/dp = 100, Beeman; see docs/validation.md for all four)", target="10 %"))
+    measured="16.8-16.9 % (a/dp = 100; Beeman 16.9, Symplectic, Verlet and predictor-corrector "
+    "16.8; see docs/validation.md)", target="10 %"))
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test_dam_break_production(integrator):
     out = VALIDATION_OUT / f"dam-break-2d-{integrator}"
