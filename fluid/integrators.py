@@ -190,7 +190,9 @@ class Integrator:
     def _buffer(self, name: str, like: np.ndarray) -> np.ndarray:
         arr = self._arrays.get(name)
         if arr is None or arr.shape != like.shape:
-            arr = np.empty_like(like)
+            # Zeros, not empty: boundary entries are never written, and a checkpoint must not
+            # carry uninitialised memory.
+            arr = np.zeros_like(like)
             self._arrays[name] = arr
         return arr
 

@@ -109,8 +109,8 @@ class RateArrays:
 
 @njit(cache=True, parallel=True)
 def state_check(kind, position, velocity, density, rho0):
-    """Largest fluid |ρ/ρ0 − 1| and its particle; index of a non-finite particle (or -1);
-    largest fluid speed and largest fluid acceleration are not needed here."""
+    """Per particle: the fluid's |ρ/ρ0 − 1| (inf where the state is not finite), and a flag
+    for a non-finite position, velocity or density."""
     n = position.shape[0]
     dim = position.shape[1]
     worst = np.zeros(n)

@@ -60,7 +60,8 @@ def test_existing_output_is_not_overwritten(tmp_path):
 
 
 def test_resume_is_bitwise_identical(tmp_path):
-    """Stop at 0.01 s and resume to 0.02 s: the same state as one run to 0.02 s, bit for bit."""
+    """Stop at 0.01 s and resume to 0.02 s: the same state as one run to 0.02 s, bit for bit
+    (the case's Verlet integrator, whose history arrays the checkpoint must carry)."""
     common = [*TINY, "--set", "run.reorder_interval=7"]
     straight = tmp_path / "straight"
     resumed = tmp_path / "resumed"
@@ -86,8 +87,8 @@ def test_resume_is_bitwise_identical(tmp_path):
     np.testing.assert_array_equal(front["Z"][matched], straight_front["Z"])
 
 
-@pytest.mark.parametrize("integrator", ["beeman", "verlet"])
-def test_resume_bitwise_for_integrators_with_history(tmp_path, integrator):
+@pytest.mark.parametrize("integrator", ["beeman", "symplectic"])
+def test_resume_bitwise_for_other_integrators(tmp_path, integrator):
     common = [*TINY, "--set", f"time.integrator={integrator}", "--set", "output.snapshots=false",
               "--set", "output.plots=false"]
     straight, resumed = tmp_path / "a", tmp_path / "b"

@@ -221,7 +221,8 @@ def _front_difference(front_3d: np.ndarray, front_2d: np.ndarray, t_max: float) 
 def test_dam_break_3d_matches_2d_coarse(tmp_path):
     """The extruded column with free-slip side walls follows the 2D front within 10 % (a/dp=10)."""
     per_a = 10
-    sets = [f"fluid.dp={A / per_a!r}", "output.snapshots=false", "time.end=0.17"]
+    sets = [f"fluid.dp={A / per_a!r}", "output.snapshots=false", "time.end=0.17",
+            "time.integrator=symplectic"]
     _run("dam-break-3d", tmp_path / "3d", *sets)
     _run("dam-break-2d", tmp_path / "2d", *sets)
     assert _front_difference(_front(tmp_path / "3d"), _front(tmp_path / "2d"), 3.0) < 0.10
@@ -232,7 +233,8 @@ def test_dam_break_3d_matches_2d_production():
     per_a = 20
     out3, out2 = VALIDATION_OUT / "dam-break-3d", VALIDATION_OUT / "dam-break-2d-per-a-20"
     _run("dam-break-3d", out3, "output.snapshots=false")
-    _run("dam-break-2d", out2, f"fluid.dp={A / per_a!r}", "output.snapshots=false")
+    _run("dam-break-2d", out2, f"fluid.dp={A / per_a!r}", "output.snapshots=false",
+         "time.integrator=symplectic")
     assert _front_difference(_front(out3), _front(out2), 3.0) < 0.10
 
 
