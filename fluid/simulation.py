@@ -210,6 +210,7 @@ class Simulation:
         else:
             self._active = np.flatnonzero(kind == FLUID).astype(np.int64)
         self._boundary = np.flatnonzero(kind != FLUID).astype(np.int64)
+        self._density_floor = np.where(kind == FLUID, 0.0, self.scheme.rho0)
 
     # The integrators see the Simulation as their state.
     @property
@@ -240,7 +241,9 @@ class Simulation:
         cell_index, order, cell_start = self.cells.arrays(n)
         nx, ny, nz = self.grid.shape
         if self.wall_id == WALLS_DBC:
-            np.maximum(p.density, np.where(p.kind == FLUID, 0.0, s.rho0), out=p.density)
+            # DBC boundary densities never fall below ρ0 (Crespo et al. 2007), so walls
+            # do not pull fluid with a negative pressure.
+            np.maximum(p.density, self._density_floor, out=p.density)
         update_pressure(p.density, p.kind, p.pressure, self.sound, s.rho0, s.b_coeff, s.gamma,
                         s.c0)
         if self.wall_id == WALLS_ADAMI:

@@ -59,16 +59,21 @@ def test_existing_output_is_not_overwritten(tmp_path):
            check=True)
 
 
+def _straight_and_resumed(tmp_path, common: list[str], *, stop: float, end: float):
+    """One run to ``end``, and one stopped at ``stop`` then resumed to ``end``."""
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    sphfsi("run", DAM, *common, "--set", f"time.end={end}", "--out", str(straight), check=True)
+    sphfsi("run", DAM, *common, "--set", f"time.end={stop}", "--out", str(resumed), check=True)
+    sphfsi("run", DAM, *common, "--set", f"time.end={end}", "--out", str(resumed), "--resume",
+           check=True)
+    return straight, resumed
+
+
 def test_resume_is_bitwise_identical(tmp_path):
     """Stop at 0.01 s and resume to 0.02 s: the same state as one run to 0.02 s, bit for bit
     (the case's Verlet integrator, whose history arrays the checkpoint must carry)."""
-    common = [*TINY, "--set", "run.reorder_interval=7"]
-    straight = tmp_path / "straight"
-    resumed = tmp_path / "resumed"
-    sphfsi("run", DAM, *common, "--set", "time.end=0.02", "--out", str(straight), check=True)
-    sphfsi("run", DAM, *common, "--set", "time.end=0.01", "--out", str(resumed), check=True)
-    sphfsi("run", DAM, *common, "--set", "time.end=0.02", "--out", str(resumed), "--resume",
-           check=True)
+    straight, resumed = _straight_and_resumed(
+        tmp_path, [*TINY, "--set", "run.reorder_interval=7"], stop=0.01, end=0.02)
     a_state, a_attrs, a_extra = read_checkpoint(straight / "checkpoint.h5")
     b_state, b_attrs, b_extra = read_checkpoint(resumed / "checkpoint.h5")
     assert a_attrs["step"] == b_attrs["step"]
@@ -91,11 +96,7 @@ def test_resume_is_bitwise_identical(tmp_path):
 def test_resume_bitwise_for_other_integrators(tmp_path, integrator):
     common = [*TINY, "--set", f"time.integrator={integrator}", "--set", "output.snapshots=false",
               "--set", "output.plots=false"]
-    straight, resumed = tmp_path / "a", tmp_path / "b"
-    sphfsi("run", DAM, *common, "--set", "time.end=0.012", "--out", str(straight), check=True)
-    sphfsi("run", DAM, *common, "--set", "time.end=0.005", "--out", str(resumed), check=True)
-    sphfsi("run", DAM, *common, "--set", "time.end=0.012", "--out", str(resumed), "--resume",
-           check=True)
+    straight, resumed = _straight_and_resumed(tmp_path, common, stop=0.005, end=0.012)
     a, _, _ = read_checkpoint(straight / "checkpoint.h5")
     b, _, _ = read_checkpoint(resumed / "checkpoint.h5")
     for name in ("position", "velocity", "density"):
@@ -155,7 +156,7 @@ def test_low_sound_speed_is_diagnosed(tmp_path):
 
 def test_case_copy_runs_from_elsewhere(tmp_path):
     case = tmp_path / "mycase"
-    shutil.copytree(DAM, case)
+    shutil.copytree(DAM, case, ignore=shutil.ignore_patterns("output", "sweep"))
     sphfsi("run", str(case), *TINY, "--set", "time.end=0.002", check=True)
     assert (case / "output" / "summary.json").exists()
 

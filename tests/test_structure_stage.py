@@ -155,7 +155,8 @@ def test_rigid_models_are_not_the_stage(tmp_path):
 
 
 @pytest.mark.mpi
-@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not installed")
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason=(
+    "environment, not a validation miss: mpirun is not installed (make test installs it)"))
 def test_serial_and_two_ranks_agree(tmp_path):
     overrides = ["structure.mesh_size=0.2", 'structure.analysis="static+modal"']
     serial = run_case("cantilever-uniform", tmp_path / "serial", *overrides)

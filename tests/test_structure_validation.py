@@ -68,7 +68,8 @@ def test_production_step_response(tmp_path):
     assert metrics["response_frequency_hz"] == pytest.approx(f1, rel=0.01)
 
 
-@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not installed")
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason=(
+    "environment, not a validation miss: mpirun is not installed (make test installs it)"))
 def test_production_serial_and_two_ranks_agree(tmp_path):
     serial = production("cantilever-uniform", tmp_path / "serial")
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",

@@ -241,7 +241,8 @@ def test_dam_break_3d_matches_2d_production():
 def test_reference_copy_matches_shared():
     shared = REPO.parent / "shared" / "references" / "dam_break_front.csv"
     if not shared.exists():
-        pytest.skip("../shared/references is not present beside the repository")
+        pytest.skip("environment, not a validation miss: ../shared/references is not present "
+                    "beside the repository, so the bundled copy cannot be compared")
     bundled = REPO / "coupling" / "references" / "dam_break_front.csv"
     assert bundled.read_text() == shared.read_text()
     ref = read_reference_series("mm_a2.25in")
