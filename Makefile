@@ -1,7 +1,7 @@
 # sphfsi: `make run` runs the default case, `make test` runs the tests. Both set up first.
 PY := .venv/bin/python
 SPHFSI := .venv/bin/sphfsi
-DEFAULT_CASE ?= cases/dam-break-2d
+DEFAULT_CASE ?= cases/quickstart
 # OpenMPI refuses to run as root unless told; CI and these machines run as root.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1

@@ -50,8 +50,32 @@ def run(case_dir: Path, overrides: list[str], out: Path | None, force: bool,
     except FileNotFoundError as exc:
         print(f"sphfsi: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if summary["status"] == "completed" and cfg.coupled and cfg.coupling.mode == "one-way":
+        summary = _one_way_structure(cfg, out_dir, summary, log.info)
     print_summary(summary, out_dir)
     return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
+
+
+def _one_way_structure(cfg: CaseConfig, out_dir: Path, summary: dict, log, comm=None) -> dict:
+    """The structure stage of a one-way case, merged into the fluid's summary."""
+    from mpi4py import MPI
+
+    from coupling.one_way import structure_from_history
+
+    comm = comm or MPI.COMM_SELF
+    start = time.perf_counter()
+    result = structure_from_history(cfg, out_dir, comm, log)
+    if comm.rank != 0:
+        return summary
+    metrics = summary.setdefault("metrics", {})
+    metrics["structure"] = result["structure"]
+    coupling = result["coupling"]
+    coupling["time_s"]["fluid"] = summary.get("loop_time_s")
+    metrics["coupling"] = coupling
+    summary["structure_wall_time_s"] = time.perf_counter() - start
+    summary["wall_time_s"] = summary.get("loop_time_s", 0.0) + summary["structure_wall_time_s"]
+    write_json(out_dir / "summary.json", summary)
+    return summary
 
 
 def print_summary(summary: dict, out_dir: Path) -> None:
@@ -67,6 +91,23 @@ def print_summary(summary: dict, out_dir: Path) -> None:
             lines.append(f"  {key}: {value:.6g}")
         elif isinstance(value, int | str):
             lines.append(f"  {key}: {value}")
+    structure = summary.get("metrics", {}).get("structure")
+    for name, body in summary.get("metrics", {}).get("bodies", {}).items():
+        if "cd_mean" in body:
+            lines.append(f"  {name}: mean Cd {body['cd_mean']:.4g}, Cl amplitude "
+                         f"{body['cl_amplitude']:.4g}, St {body['strouhal']:.4g}, mean Fx "
+                         f"{body.get('fx_mean_n', float('nan')):.4g} N")
+    if structure:
+        coupling = summary["metrics"].get("coupling", {})
+        lines.append(
+            f"  structure ({structure['analysis']}, {structure['frames']} frames): tip "
+            f"displacement max {structure['tip_displacement_max_m']:.4g} m, rms "
+            f"{structure['tip_displacement_rms_m']:.4g} m; peak von Mises "
+            f"{structure['max_von_mises_Pa']:.4g} Pa, peak shear "
+            f"{structure['max_shear_stress_Pa']:.4g} Pa; load mapping mismatch "
+            f"{coupling.get('max_force_mismatch_rel', float('nan')):.2g} (force)")
+        lines.append("  plots: forces_*.png, structure_top_displacement.png, "
+                     "structure_stress.png; ParaView: particles.xdmf, structure.xdmf")
     lines.append(f"  outputs: {out_dir} (summary.json; open particles.xdmf in ParaView)")
     print("\n".join(lines))
 
@@ -208,12 +249,11 @@ def structure(case_dir: Path, overrides: list[str], out: Path | None, force: boo
     cfg = load_case(case_dir, overrides)
     if cfg.structure is None:
         raise ConfigError(f"The case in '{case_dir}' has no [structure] section.")
-    if from_fluid:
-        raise ConfigError("--from-fluid needs a stored fluid interface history, which the "
-                          "one-way coupling (not yet available) writes.")
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD
+    if from_fluid:
+        return _structure_from_fluid(cfg, out, comm)
     out_dir = _output_dir(cfg, out)
     ok = True
     if comm.rank == 0:
@@ -244,4 +284,37 @@ def structure(case_dir: Path, overrides: list[str], out: Path | None, force: boo
         write_json(out_dir / "summary.json", summary)
         print(f"{cfg.case.name}: structure completed in {summary['wall_time_s']:.1f} s; "
               f"outputs in {out_dir}")
+    return EXIT_OK
+
+
+def _structure_from_fluid(cfg: CaseConfig, out: Path | None, comm) -> int:
+    """``sphfsi structure CASE --from-fluid``: re-run the one-way structure stage on the
+    stored ``interface.h5`` (any number of MPI ranks); the fluid outputs are kept."""
+    import json
+
+    from coupling.recorder import INTERFACE_NAME
+
+    if not (cfg.has_fluid and cfg.coupled and cfg.coupling.mode == "one-way"):
+        raise ConfigError(
+            f"--from-fluid needs a one-way coupled case (a fluid, a [structure] and "
+            f"coupling.mode = 'one-way'); '{cfg.case_dir}' has coupling.mode = "
+            f"{cfg.coupling.mode!r}{'' if cfg.has_fluid else ' and no fluid'}.")
+    out_dir = _output_dir(cfg, out)
+    history = out_dir / INTERFACE_NAME
+    if not history.exists():
+        if comm.rank == 0:
+            print(f"sphfsi: error: no interface history at {history}; run the fluid first: "
+                  f"sphfsi run {cfg.case_dir}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    summary_path = out_dir / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {
+        "status": "completed", "case": cfg.case.name}
+    log = setup_run_log(out_dir) if comm.rank == 0 else None
+    summary = _one_way_structure(cfg, out_dir, summary,
+                                 log.info if log else (lambda *a, **k: None), comm)
+    if comm.rank == 0:
+        m = summary["metrics"]
+        print(f"{cfg.case.name}: structure from the fluid history on {comm.size} rank(s) in "
+              f"{summary['structure_wall_time_s']:.1f} s; tip displacement max "
+              f"{m['structure']['tip_displacement_max_m']:.4g} m; outputs in {out_dir}")
     return EXIT_OK

@@ -284,6 +284,30 @@ class BodySection:
     )
 
 
+COUPLING_MODES = ("none", "one-way", "two-way")
+
+
+@dataclass(frozen=True)
+class CouplingSection:
+    mode: str = option(
+        "one-way", "How the fluid and the [structure] exchange data: `one-way` (the fluid runs, "
+        "its interface history is stored, then the structure is solved under it, as in the "
+        "paper), `two-way` (the body's motion is fed back into the fluid every window), "
+        "`none` (fluid only). Used only by cases with both a fluid and a [structure].",
+        choices=COUPLING_MODES,
+    )
+    body: str = option("", "The [bodies.<name>] that is the structure; empty: the first body.")
+    interval: float = option(
+        0.0, "Storage interval of the interface history (one-way; each frame is the mean load "
+        "over its interval) and the coupling window (two-way); 0: output.series_interval.",
+        unit="s", minimum=0.0,
+    )
+    origin: tuple[float, ...] = option(
+        [], "Fluid coordinates of the structure's origin (its base centre); empty: the body's "
+        "centre, at the bed (z = 0) in 3D.", unit="m",
+    )
+
+
 @dataclass(frozen=True)
 class RunSection:
     threads: int = option(0, "Numba threads; 0 uses all cores.", minimum=0)
@@ -305,6 +329,7 @@ SECTIONS: dict[str, type] = {
     "run": RunSection,
     "boundaries": BoundariesSection,
     "flow": FlowSection,
+    "coupling": CouplingSection,
 }
 OPTIONAL_SECTIONS = ("structure", "bodies")
 
@@ -325,6 +350,7 @@ class CaseConfig:
     run: RunSection
     boundaries: BoundariesSection
     flow: FlowSection
+    coupling: CouplingSection
     structure: Any = None
     #: (name, BodySection) pairs, from the [bodies.<name>] tables in the file's order
     bodies: tuple[tuple[str, BodySection], ...] = ()
@@ -393,6 +419,33 @@ class CaseConfig:
         """A case with a fluid: it names [fluid] or [geometry], or has no [structure]."""
         given = set(self.sections_given)
         return bool(given & {"fluid", "geometry"}) or self.structure is None
+
+    @property
+    def coupled(self) -> bool:
+        """A fluid and a [structure] that exchange data (coupling.mode is not `none`)."""
+        return self.has_fluid and self.structure is not None and self.coupling.mode != "none"
+
+    @property
+    def coupled_body(self) -> tuple[int, str, BodySection]:
+        """(body_id, name, section) of the body that is the structure."""
+        for i, (name, body) in enumerate(self.bodies):
+            if name == self.coupling.body or not self.coupling.body:
+                return i, name, body
+        raise ConfigError(f"Key 'coupling.body' has value {self.coupling.body!r}; the bodies are "
+                          f"{', '.join(n for n, _ in self.bodies) or '(none)'}.")
+
+    @property
+    def coupling_interval(self) -> float:
+        return self.coupling.interval or self.series_interval
+
+    @property
+    def structure_origin(self) -> tuple[float, float, float]:
+        """Fluid coordinates of the structure's base centre."""
+        if self.coupling.origin:
+            origin = list(self.coupling.origin) + [0.0] * (3 - len(self.coupling.origin))
+            return tuple(float(v) for v in origin)
+        _, _, body = self.coupled_body
+        return (float(body.center[0]), float(body.center[1]), 0.0)
 
     @property
     def dim(self) -> int:
@@ -515,7 +568,45 @@ def config_from_table(table: dict, case_dir: Path | None = None) -> CaseConfig:
     if cfg.has_fluid:
         check_geometry(cfg)
         check_flow(cfg)
+    if cfg.coupled:
+        check_coupling(cfg, table.get("structure", {}))
     return cfg
+
+
+def check_coupling(cfg: CaseConfig, structure_table: dict) -> None:
+    """A coupled case: a body that is the structure, and a structure that matches it."""
+    st = cfg.structure
+    if not cfg.bodies:
+        raise ConfigError(
+            f"Key 'coupling.mode' has value {cfg.coupling.mode!r} and the case has a [structure], "
+            "but no [bodies.<name>]: the fluid needs the body that the structure is. Add one, or "
+            "set coupling.mode = 'none'.")
+    _, name, body = cfg.coupled_body
+    if abs(st.diameter - body.diameter) > 1e-9 * body.diameter:
+        raise ConfigError(
+            f"Key 'structure.diameter' has value {st.diameter}; it must equal the diameter of "
+            f"the coupled body, bodies.{name}.diameter = {body.diameter}.")
+    if cfg.coupling.origin and len(cfg.coupling.origin) != cfg.dim:
+        raise ConfigError(f"Key 'coupling.origin' has value {list(cfg.coupling.origin)}; it must "
+                          f"have {cfg.dim} entries or be empty.")
+    load_type = structure_table.get("load", {}).get("type", "none")
+    if load_type != "none":
+        raise ConfigError(
+            f"Key 'structure.load.type' has value {load_type!r}; in a coupled case the fluid "
+            "gives the load: leave [structure.load] out, or give type = 'none' (its gravity "
+            "key still adds self-weight).")
+    if st.model == "elastic":
+        if cfg.dim != 3:
+            raise ConfigError(
+                "Key 'structure.model' has value 'elastic' in a 2D fluid case; the dolfinx "
+                "pier is 3D: use a 3D case, or structure.model = 'rigid-spring' or "
+                "'rigid-fixed'.")
+        level = cfg.water_level
+        if abs(st.still_water_level - level) > 1e-9 * max(level, 1.0):
+            raise ConfigError(
+                f"Key 'structure.still_water_level' has value {st.still_water_level}; it must "
+                f"be the fluid's water level, {level:g} m (geometry.water_origin + water_size), "
+                "so that the wetted surface is where the fluid loads it.")
 
 
 def check_flow(cfg: CaseConfig) -> None:

@@ -22,6 +22,7 @@ from coupling.force_analysis import (
 )
 from coupling.monitors import Monitor, _read_csv, _save
 from coupling.output import CsvSeries
+from coupling.recorder import INTERFACE_NAME, HistoryWriter, InterfaceRecorder
 from fluid.forces import BodyForces
 from fluid.particles import FLUID
 from fluid.simulation import Simulation
@@ -72,6 +73,12 @@ class FlowMonitor(Monitor):
                                   resume_time=resume_time)
             ob = sim.open_boundaries
             self._flux_last = (sim.time, ob.mass_in, ob.mass_out)
+        self.history = None
+        if cfg.coupled and cfg.coupling.mode == "one-way":
+            body_id, name, _ = cfg.coupled_body
+            recorder = InterfaceRecorder(sim, body_id, surfaces[body_id], cfg.structure_origin)
+            self.history = HistoryWriter(recorder, out_dir / INTERFACE_NAME, name,
+                                         cfg.coupling_interval, resume_time)
         self._reset_accumulators()
 
     def _reset_accumulators(self) -> None:
@@ -79,17 +86,37 @@ class FlowMonitor(Monitor):
         self._sum = np.zeros((len(self.cfg.bodies), n_force))
         self._weight = 0.0
 
-    def _loads(self) -> np.ndarray:
+    def _loads(self, on_body=None) -> np.ndarray:
+        """Per body: force, moment and pressure force; ``on_body(id, members, force)`` sees
+        the per-particle forces on the way."""
         rows = []
         for i in range(len(self.cfg.bodies)):
-            load = self.forces.load(i)
+            members, pressure, viscous = self.forces.particle_forces(i)
+            load = self.forces.load_from(i, members, pressure, viscous)
+            if on_body is not None:
+                on_body(i, members, pressure + viscous)
             rows.append(np.concatenate([load.force, load.moment, load.pressure_force]))
         return np.array(rows).reshape(len(self.cfg.bodies), -1)
 
+    def _record(self, sim: Simulation, first: bool = False):
+        if self.history is None:
+            return None
+        body_id = self.history.recorder.body_id
+
+        def on_body(i, _members, force):
+            if i == body_id:
+                (self.history.first if first else self.history.on_step)(sim, force)
+        return on_body
+
     def on_step(self, sim: Simulation) -> None:
         if self.cfg.bodies:
-            self._sum += sim.last_dt * self._loads()
+            self._sum += sim.last_dt * self._loads(self._record(sim))
             self._weight += sim.last_dt
+
+    def start(self, sim: Simulation) -> None:
+        """At t = 0 (not on resume): the first interface frame."""
+        if self.history is not None:
+            self._loads(self._record(sim, first=True))
 
     def _sample(self, sim: Simulation) -> None:
         super()._sample(sim)

@@ -78,6 +78,9 @@ class Monitor:
 
     last_sample_time = -math.inf
 
+    def start(self, sim: Simulation) -> None:
+        """Called once at t = 0 (not on resume), before the first sample."""
+
     def on_step(self, sim: Simulation) -> None:
         """Called after every step (the flow monitors integrate forces here)."""
 

@@ -186,6 +186,7 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         cfg.output.snapshots) else None
     sim.start()
     if not resume:
+        monitor.start(sim)
         monitor.sample(sim)
         monitor.snapshot(sim)
         if snapshots is not None:

@@ -123,7 +123,9 @@ class StructureConfig:
         "(0: the diameter).", unit="m", minimum=0.0)
     analysis: str = option(
         "static", "Analysis: `static`, `dynamic` (time integration of the load history), "
-        "`modal` (natural frequencies and mode shapes), `static+modal`.", choices=ANALYSES)
+        "`modal` (natural frequencies and mode shapes), `static+modal`. In a one-way coupled "
+        "case `static` is quasi-static at every stored fluid load and `dynamic` integrates the "
+        "whole history.", choices=ANALYSES)
     linear_solver: str = option(
         "direct", "`direct` (MUMPS Cholesky, exact to round-off) or `iterative` (CG + GAMG "
         "with the rigid-body near-nullspace, rtol 1e-12).", choices=("direct", "iterative"))
@@ -138,7 +140,9 @@ class StructureConfig:
                                  "generalised-alpha method.", minimum=0.0, maximum=1.0)
     dt: float = option(1.0e-3, "Time step of the dynamic analysis.", unit="s", minimum=0.0,
                        exclusive_minimum=True)
-    end_time: float = option(0.1, "End time of the dynamic analysis.", unit="s", minimum=0.0,
+    end_time: float = option(0.1, "End time of the dynamic analysis of the structure alone (a "
+                             "coupled case follows the fluid's history instead).", unit="s",
+                             minimum=0.0,
                              exclusive_minimum=True)
     rayleigh_alpha: float = option(0.0, "Mass-proportional Rayleigh damping alpha (C = alpha M "
                                    "+ beta K).", unit="1/s", minimum=0.0)

@@ -249,39 +249,9 @@ def _relative_error(measured: np.ndarray, reference: np.ndarray) -> float:
 
 
 # -- the stage ------------------------------------------------------------------------------------
-def run_structure(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm = MPI.COMM_WORLD,
-                  log: Log = print, *, case_dir: pathlib.Path | None = None,
-                  write_fields: bool = True) -> dict:
-    """Mesh, solve and post-process the pier of ``cfg``; return the metrics.
-
-    Parameters
-    ----------
-    cfg
-        The ``[structure]`` section.
-    out_dir
-        Output folder (created); the mesh cache lives there too.
-    comm
-        Communicator over which the structure is distributed.
-    log
-        Called with progress lines on rank 0.
-    case_dir
-        Folder against which a relative ``load.file`` is resolved (default: the working
-        directory).
-    write_fields
-        Write the XDMF fields (off for convergence sweeps).
-
-    Returns
-    -------
-    dict
-        JSON-ready metrics: ``tip_displacement_m`` [x, y, z] at the centre of the top face
-        (for a hollow pile, whose centre holds no material, the mean of four mid-wall points),
-        ``top_mean_displacement_m`` (mean over the top face, static),
-        ``base_reaction_N`` and ``base_moment_Nm`` (what the pier transmits to its foundation,
-        moment about the base centre), ``applied_force_N``, ``equilibrium_error_rel``,
-        ``natural_frequencies_hz`` (modal), ``solver``, ``mpi_ranks``, sizes, timings and the
-        analytic comparisons (``tip_deflection_analytic_m``, ``tip_deflection_error_rel``,
-        ``frequency_analytic_hz``, ``frequency_error_rel``, ``dynamic_amplification``, ...).
-    """
+def build_model(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm, log: Log):
+    """Mesh (cached) and the :class:`~structure.model.ElasticModel` of ``cfg``, with the added
+    mass of the wetted length. Returns (model, metrics, timings, rank-0 log)."""
     from structure.domain import read_domain
     from structure.model import ElasticModel, Material
 
@@ -331,6 +301,48 @@ def run_structure(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm = 
     log_rank0(f"structure: {model.num_cells} cells, {model.num_dofs} dofs, P{cfg.element_degree}, "
               f"{comm.size} rank(s)")
 
+    timings["model_s"] = time.perf_counter() - clock
+    return model, metrics, timings, log_rank0
+
+
+def run_structure(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm = MPI.COMM_WORLD,
+                  log: Log = print, *, case_dir: pathlib.Path | None = None,
+                  write_fields: bool = True) -> dict:
+    """Mesh, solve and post-process the pier of ``cfg``; return the metrics.
+
+    Parameters
+    ----------
+    cfg
+        The ``[structure]`` section.
+    out_dir
+        Output folder (created); the mesh cache lives there too.
+    comm
+        Communicator over which the structure is distributed.
+    log
+        Called with progress lines on rank 0.
+    case_dir
+        Folder against which a relative ``load.file`` is resolved (default: the working
+        directory).
+    write_fields
+        Write the XDMF fields (off for convergence sweeps).
+
+    Returns
+    -------
+    dict
+        JSON-ready metrics: ``tip_displacement_m`` [x, y, z] at the centre of the top face
+        (for a hollow pile, whose centre holds no material, the mean of four mid-wall points),
+        ``top_mean_displacement_m`` (mean over the top face, static),
+        ``base_reaction_N`` and ``base_moment_Nm`` (what the pier transmits to its foundation,
+        moment about the base centre), ``applied_force_N``, ``equilibrium_error_rel``,
+        ``natural_frequencies_hz`` (modal), ``solver``, ``mpi_ranks``, sizes, timings and the
+        analytic comparisons (``tip_deflection_analytic_m``, ``tip_deflection_error_rel``,
+        ``frequency_analytic_hz``, ``frequency_error_rel``, ``dynamic_amplification``, ...).
+    """
+    out_dir = pathlib.Path(out_dir)
+    model, metrics, timings, log_rank0 = build_model(cfg, out_dir, comm, log)
+    clock = time.perf_counter()
+    wet = cfg.wetted_length
+    added_mass = wet > 0.0 and cfg.added_mass_coefficient > 0.0
     facets = model.facet_set("wetted_surface").gather()
     if comm.rank == 0:
         rows = np.column_stack([np.arange(len(facets.areas)), facets.centroids, facets.normals,

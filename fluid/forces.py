@@ -64,7 +64,11 @@ class BodyForces:
         return members, pressure, viscous
 
     def load(self, body_id: int) -> BodyLoad:
-        members, pressure, viscous = self.particle_forces(body_id)
+        return self.load_from(body_id, *self.particle_forces(body_id))
+
+    def load_from(self, body_id: int, members: np.ndarray, pressure: np.ndarray,
+                  viscous: np.ndarray) -> BodyLoad:
+        """The body's load from its per-particle forces (see :meth:`particle_forces`)."""
         points = self.sim.particles.position[members]
         moment = moment_about(points, pressure + viscous, self.moment_points[body_id])
         return BodyLoad(pressure.sum(axis=0), viscous.sum(axis=0), moment)

@@ -1,0 +1,199 @@
+r"""Mapping between the fluid's body-surface points and the structure's interface facets.
+
+Loads are mapped *conservatively* (the total force and the moment are those of the fluid side,
+to round-off), motion *consistently* (an interpolation that reproduces every linear field, so
+rigid translations and rotations exactly).
+
+Both rest on one interpolation operator, :class:`LinearMLS`: moving least squares with a linear
+basis and Wendland C2 weights over the k nearest source points (Liu & Gu 2005, ch. 5; the
+"consistent" mapping of preCICE's radial-basis and nearest-projection families):
+
+.. math:: u(x) \approx \sum_j \phi_j(x)\, u_j, \qquad
+          \phi_j(x) = p(x)^T A(x)^{-1} w_j(x)\, p(x_j), \qquad
+          A(x) = \sum_j w_j(x)\, p(x_j)\, p(x_j)^T ,
+
+with p(x) = [1, x − x_0] about the evaluation point, so p(x_0) = e_1. Any linear field is
+reproduced exactly wherever A is invertible (the neighbours span the dimension).
+
+Loads (:class:`LoadMapping`): the traction is interpolated from the particles to the facet
+centroids, which gives a smooth field on any mesh (finer or coarser than the particles), and
+then corrected by the smallest area-weighted change that restores the fluid-side resultant.
+With per-facet forces F_f = A_f t_f the correction minimises Σ |δF_f|² / A_f subject to
+Σ δF_f = ΔF and Σ c_f × δF_f = ΔM. Its Lagrange solution is δF_f = A_f (λ + μ × c'_f) with c'
+the centroids about their area-weighted mean, λ = ΔF / ΣA and J μ = ΔM', where
+J = Σ A_f (|c'_f|² I − c'_f c'_fᵀ). Constant tractions per facet assemble to nodal forces whose
+sum is Σ A_f t_f and whose moment is Σ c_f × A_f t_f exactly (same quadrature, isoparametric
+elements), so the structure receives the fluid's resultant to round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from coupling.interface import InterfaceLoad
+
+
+def wendland_c2(q: np.ndarray) -> np.ndarray:
+    r"""Wendland C2 weight (1 − q)⁴ (1 + 4q) for q < 1, else 0 (Wendland 1995)."""
+    q = np.clip(q, 0.0, 1.0)
+    return (1.0 - q) ** 4 * (1.0 + 4.0 * q)
+
+
+class LinearMLS:
+    """A fixed linear-MLS interpolation operator from source to target points.
+
+    Parameters
+    ----------
+    source, target:
+        (K, 3) and (N, 3) points.
+    neighbours:
+        Source points per target (at least dim + 1; clipped to K).
+    dim:
+        Dimensions spanned by the points (2 for a 2D fluid: z is ignored).
+    """
+
+    def __init__(self, source: np.ndarray, target: np.ndarray, neighbours: int = 12,
+                 dim: int = 3) -> None:
+        source = np.asarray(source, dtype=float)[:, :dim]
+        target = np.asarray(target, dtype=float)[:, :dim]
+        k = min(neighbours, source.shape[0])
+        if k < dim + 1:
+            raise ValueError(f"linear interpolation in {dim}D needs at least {dim + 1} source "
+                             f"points; got {source.shape[0]}")
+        distance, index = cKDTree(source).query(target, k=k)
+        distance = distance.reshape(len(target), k)
+        index = index.reshape(len(target), k)
+        support = 1.5 * distance[:, -1:] + 1e-300
+        weight = wendland_c2(distance / support)
+        basis = np.concatenate([np.ones((len(target), k, 1)),
+                                source[index] - target[:, None, :]], axis=2)
+        # Scale the linear part by the support, so that A is well conditioned at any size.
+        basis[:, :, 1:] /= support[:, :, None]
+        moment = np.einsum("nk,nki,nkj->nij", weight, basis, basis)
+        inverse = np.linalg.pinv(moment, rcond=1e-12)
+        self.index = index
+        self.coefficient = np.einsum("ni,nk,nki->nk", inverse[:, 0, :], weight, basis)
+        self.num_source = source.shape[0]
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        """Interpolate (K, ...) source values to (N, ...) target values."""
+        values = np.asarray(values, dtype=float)
+        if values.shape[0] != self.num_source:
+            raise ValueError(f"expected {self.num_source} source values, got {values.shape[0]}")
+        return np.einsum("nk,nk...->n...", self.coefficient, values[self.index])
+
+
+@dataclass(frozen=True)
+class MappedLoad:
+    """The fluid load on the structure's facets, with its conservation check."""
+
+    t: float
+    traction: np.ndarray
+    force_source: np.ndarray
+    moment_source: np.ndarray
+    force_mapped: np.ndarray
+    moment_mapped: np.ndarray
+
+    @property
+    def force_mismatch_rel(self) -> float:
+        return relative_mismatch(self.force_mapped, self.force_source, self.force_scale)
+
+    @property
+    def moment_mismatch_rel(self) -> float:
+        return relative_mismatch(self.moment_mapped, self.moment_source, self.moment_scale)
+
+    force_scale: float = 0.0
+    moment_scale: float = 0.0
+
+
+def relative_mismatch(mapped: np.ndarray, source: np.ndarray, scale: float) -> float:
+    """|mapped − source| / max(|source|, scale): relative to the total, or to the size of the
+    individual contributions where the total nearly cancels (a uniform pressure)."""
+    denominator = max(float(np.linalg.norm(source)), scale, 1e-300)
+    return float(np.linalg.norm(np.asarray(mapped) - np.asarray(source)) / denominator)
+
+
+def moment_of(points: np.ndarray, forces: np.ndarray, origin) -> np.ndarray:
+    return np.cross(points - np.asarray(origin, dtype=float), forces).sum(axis=0)
+
+
+class LoadMapping:
+    """Conservative map of :class:`InterfaceLoad` tractions onto fixed facets.
+
+    Parameters
+    ----------
+    centroids, areas:
+        (M, 3) facet centroids (area-weighted, the ones the load assembly uses) and (M,) areas,
+        in global facet order.
+    moment_origin:
+        The point of the reported moments (the pier's base centre).
+    neighbours:
+        Particles per facet in the interpolation.
+    """
+
+    def __init__(self, centroids: np.ndarray, areas: np.ndarray, moment_origin=(0.0, 0.0, 0.0),
+                 neighbours: int = 12) -> None:
+        self.centroids = np.asarray(centroids, dtype=float)
+        self.areas = np.asarray(areas, dtype=float)
+        self.origin = np.asarray(moment_origin, dtype=float)
+        self.neighbours = neighbours
+        self._operator: LinearMLS | None = None
+        self._operator_points: np.ndarray | None = None
+        total = self.areas.sum()
+        self._mean = self.areas @ self.centroids / total
+        arm = self.centroids - self._mean
+        self._inertia = (np.einsum("f,f", self.areas, np.einsum("fi,fi->f", arm, arm))
+                         * np.eye(3) - np.einsum("f,fi,fj->ij", self.areas, arm, arm))
+        self._arm = arm
+        self._total_area = total
+
+    def _interpolator(self, points: np.ndarray) -> LinearMLS:
+        # The particle surface moves little (or not at all): rebuild only when it moved.
+        if self._operator is None or self._operator_points.shape != points.shape or not (
+                np.allclose(self._operator_points, points, rtol=0.0, atol=1e-12)):
+            self._operator = LinearMLS(points, self.centroids, self.neighbours)
+            self._operator_points = points.copy()
+        return self._operator
+
+    def map(self, load: InterfaceLoad) -> MappedLoad:
+        """Facet tractions (M, 3) carrying exactly the load's total force and moment."""
+        traction = self._interpolator(load.points)(load.traction)
+        forces = traction * self.areas[:, None]
+        force_source = load.total_force()
+        moment_source = load.total_moment(self.mean_point)
+        delta_force = force_source - forces.sum(axis=0)
+        forces += self.areas[:, None] * (delta_force / self._total_area)
+        delta_moment = moment_source - moment_of(self.centroids, forces, self.mean_point)
+        mu = np.linalg.lstsq(self._inertia, delta_moment, rcond=1e-12)[0]
+        forces += self.areas[:, None] * np.cross(mu, self._arm)
+        traction = forces / self.areas[:, None]
+        particle_forces = load.force
+        force_scale = float(np.linalg.norm(particle_forces, axis=1).sum())
+        lever = np.linalg.norm(load.points - self.origin, axis=1)
+        return MappedLoad(
+            t=load.t, traction=traction,
+            force_source=force_source,
+            moment_source=load.total_moment(self.origin),
+            force_mapped=forces.sum(axis=0),
+            moment_mapped=moment_of(self.centroids, forces, self.origin),
+            force_scale=force_scale,
+            moment_scale=float(np.sum(lever * np.linalg.norm(particle_forces, axis=1))),
+        )
+
+    @property
+    def mean_point(self) -> np.ndarray:
+        return self._mean
+
+
+class MotionMapping:
+    """Consistent map of displacements and velocities from structure points to particles."""
+
+    def __init__(self, source_points: np.ndarray, particle_points: np.ndarray,
+                 neighbours: int = 16, dim: int = 3) -> None:
+        self._operator = LinearMLS(source_points, particle_points, neighbours, dim)
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        return self._operator(values)

@@ -1,0 +1,173 @@
+"""Interface data and the particle ↔ facet mapping, on analytic fields and the real pier mesh.
+
+Loads: the fluid side is a ring lattice of body-surface points (as :mod:`fluid.bodies` builds
+them) carrying t = −p n with p uniform, linear in depth or p0 cos θ; the structure side is the
+``wetted_surface`` of a P2 gmsh pier. The mapped tractions must carry the particle-side force
+and moment to 1e-10, whether assembled by the mapping or by the FEM load vector, on particle
+surfaces finer and coarser than the mesh. On a uniform ring lattice the particle sums are also
+the exact integrals (discrete orthogonality of cos θ over equal angles, midpoint rule exact for
+linear functions of z), so the analytic resultant is reached to round-off too.
+
+Motion: a rigid translation and a finite rotation given at the facet centroids are reproduced
+at every body particle (surface and inner rings) to round-off.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from coupling.interface import InterfaceHistory, InterfaceLoad, InterfaceMotion
+from coupling.mapping import LinearMLS, LoadMapping, MotionMapping
+from fluid.bodies import vertical_cylinder_3d
+from meshes import cached_msh
+from structure.domain import read_domain
+from structure.model import ElasticModel, Material
+
+D, L, LEVEL = 0.1, 0.4, 0.3
+R = 0.5 * D
+RHO_G = 1000.0 * 9.81
+
+
+@pytest.fixture(scope="module")
+def pier(tmp_path_factory):
+    path, _ = cached_msh(tmp_path_factory.mktemp("mapping_mesh"), "cylinder", diameter=D,
+                         length=L, mesh_size=0.02, still_water_level=LEVEL, order=2)
+    model = ElasticModel(read_domain(path, MPI.COMM_WORLD), Material(3e10, 0.2, 2500.0), 2,
+                         axis=(0, 0, 1))
+    return model, model.facet_set("wetted_surface").gather()
+
+
+def particle_surface(dp: float):
+    """Body-surface points on r = R for z in [0, LEVEL] (the fluid's wetted part)."""
+    levels = dp * (0.5 + np.arange(int(round(LEVEL / dp))))
+    body = vertical_cylinder_3d((0.0, 0.0), R, dp, 1, levels)
+    points = body.position + 0.5 * dp * body.normal
+    return points, body.normal, body.area
+
+
+def pressure_field(name: str, points: np.ndarray) -> np.ndarray:
+    theta = np.arctan2(points[:, 1], points[:, 0])
+    z = points[:, 2]
+    return {"uniform": np.full(len(points), 2.0e3),
+            "linear_depth": RHO_G * (LEVEL - z),
+            "cos_theta": 1.5e3 * (1.0 + 2.0 * z) * np.cos(theta)}[name]
+
+
+def analytic_resultant(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Force and moment about the base centre of t = −p n on the wetted lateral surface."""
+    if name != "cos_theta":
+        return np.zeros(3), np.zeros(3)
+    # Fx = −∫∫ p0 (1 + 2z) cos²θ R dθ dz; My = ∫∫ z dFx.
+    fx = -1.5e3 * math.pi * R * (LEVEL + LEVEL**2)
+    my = -1.5e3 * math.pi * R * (LEVEL**2 / 2 + 2 * LEVEL**3 / 3)
+    return np.array([fx, 0.0, 0.0]), np.array([0.0, my, 0.0])
+
+
+def interface_load(name: str, dp: float) -> InterfaceLoad:
+    points, normals, areas = particle_surface(dp)
+    traction = -pressure_field(name, points)[:, None] * normals
+    return InterfaceLoad(t=0.5, dt=0.0, points=points, normals=normals, areas=areas,
+                         traction=traction)
+
+
+@pytest.mark.parametrize("dp", [0.005, 0.0125, 0.03])
+@pytest.mark.parametrize("name", ["uniform", "linear_depth", "cos_theta"])
+def test_load_mapping_conserves_the_resultant(pier, name, dp):
+    model, facets = pier
+    load = interface_load(name, dp)
+    mapping = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre)
+    mapped = mapping.map(load)
+    assert mapped.force_mismatch_rel < 1e-10
+    assert mapped.moment_mismatch_rel < 1e-10
+
+    force, moment = analytic_resultant(name)
+    scale_f = np.abs(load.force).sum()
+    scale_m = scale_f * L
+    # The particle sums are the exact integrals on this lattice (up to the midpoint rule in z
+    # for z² in the moment, exact only for linear integrands: p0 (1 + 2z) z is quadratic).
+    np.testing.assert_allclose(load.total_force(), force, atol=1e-10 * scale_f)
+    midpoint_error = 1.5e3 * math.pi * R * 2.0 * LEVEL * dp**2 / 12.0
+    np.testing.assert_allclose(load.total_moment(model.base_centre), moment,
+                               atol=1e-10 * scale_m + midpoint_error)
+
+    # The FEM load vector receives the same resultant (constant traction per facet).
+    vector = model.traction_load_global("wetted_surface", mapped.traction)
+    fem_force, fem_moment = model.resultant(vector)
+    vector.destroy()
+    np.testing.assert_allclose(fem_force, load.total_force(), atol=1e-10 * scale_f)
+    np.testing.assert_allclose(fem_moment, load.total_moment(model.base_centre),
+                               atol=1e-10 * scale_m)
+
+
+@pytest.mark.parametrize("dp", [0.005, 0.0125])
+@pytest.mark.parametrize("name", ["uniform", "linear_depth", "cos_theta"])
+def test_mapped_traction_follows_the_analytic_field(pier, name, dp):
+    """Pointwise, the facet tractions are the analytic −p n at the centroids within a few per
+    cent (the linear interpolation of a field that curves with θ, plus the correction)."""
+    _, facets = pier
+    mapped = LoadMapping(facets.centroids, facets.areas).map(interface_load(name, dp))
+    exact = -pressure_field(name, facets.centroids)[:, None] * facets.normals
+    error = np.linalg.norm(mapped.traction - exact, axis=1)
+    scale = np.sqrt(np.mean(np.sum(exact**2, axis=1)))
+    assert np.sqrt(np.mean(error**2)) / scale < 0.03
+
+
+def test_linear_mls_reproduces_linear_fields():
+    rng = np.random.default_rng(3)
+    source = rng.uniform(-1, 1, (200, 3))
+    target = rng.uniform(-0.8, 0.8, (50, 3))
+    gradient = rng.normal(size=(3, 3))
+    field = lambda x: x @ gradient.T + np.array([0.3, -1.0, 2.0])  # noqa: E731
+    np.testing.assert_allclose(LinearMLS(source, target)(field(source)), field(target),
+                               atol=1e-11)
+
+
+@pytest.mark.parametrize("dp", [0.005, 0.02])
+def test_motion_mapping_reproduces_rigid_motions(pier, dp):
+    """Rigid translation and finite rotation (0.2 rad about a tilted axis through the base)
+    at every body particle, inner rings and the dry part above the water included."""
+    model, _ = pier
+    structure_points = np.concatenate(
+        [model.facet_set(g).gather().centroids for g in ("wetted_surface", "dry_surface")])
+    levels = dp * (0.5 + np.arange(int(round(L / dp))))
+    particles = vertical_cylinder_3d((0.0, 0.0), R, dp, 3, levels).position
+    mapping = MotionMapping(structure_points, particles)
+
+    shift = np.array([1e-3, -2e-3, 5e-4])
+    np.testing.assert_allclose(mapping(np.tile(shift, (len(structure_points), 1))),
+                               np.tile(shift, (len(particles), 1)), atol=1e-14)
+
+    axis = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    angle = 0.2
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rotation = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+    pivot = np.array([0.0, 0.0, 0.1])
+
+    def rotate(x):
+        return (x - pivot) @ rotation.T + pivot - x
+
+    np.testing.assert_allclose(mapping(rotate(structure_points)), rotate(particles),
+                               atol=1e-12)
+
+
+def test_interface_data_are_checked_and_frozen(tmp_path):
+    load = interface_load("cos_theta", 0.02)
+    with pytest.raises(ValueError, match="traction"):
+        InterfaceLoad(t=0.0, dt=0.0, points=load.points, normals=load.normals,
+                      areas=load.areas, traction=load.traction[:-1])
+    with pytest.raises(ValueError, match="non-finite"):
+        InterfaceMotion(t=0.0, dt=0.0, points=np.zeros((2, 3)),
+                        displacement=np.full((2, 3), np.nan), velocity=np.zeros((2, 3)))
+    with pytest.raises(ValueError):
+        load.traction[0, 0] = 1.0
+    history = InterfaceHistory(tmp_path / "interface.h5")
+    history.create("pier", (1.0, 2.0, 0.0), load.normals, load.areas)
+    assert history.append(load)
+    assert not history.append(load)  # not after the last frame: ignored (resume)
+    (back,) = history.read()
+    np.testing.assert_array_equal(back.traction, load.traction)
+    assert back.t == load.t and history.attrs()["body"] == "pier"

@@ -1,0 +1,178 @@
+"""One-way coupling: a fake fluid participant on the real structure, and the quick-start case.
+
+The fake participant (preCICE's habit, ``../shared/STYLE.md``) writes an analytic load as
+interface arrays into ``interface.h5`` exactly as the fluid does; the real CLI then maps it onto
+the real dolfinx pier (``sphfsi structure CASE --from-fluid``). The load is
+p(θ, z) = ρ g (h − z) cos θ below the still-water level h: a hydrostatic-profile pressure whose
+line load is q(z) = π R ρ g (h − z). Its tip deflection is the Timoshenko cantilever's under
+that triangular load (``../shared/references/README.md`` §4).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coupling.interface import InterfaceHistory, InterfaceLoad
+from fluid.bodies import vertical_cylinder_3d
+from structure import analytic
+from tests.conftest import CASES, REPO, sphfsi
+
+E, NU, RHO = 3.0e10, 0.2, 2500.0
+D, L, H = 0.5, 5.0, 3.0
+RHO_G = 1000.0 * 9.81
+
+FAKE_CASE = f"""
+[case]
+type = "flow"
+[geometry]
+tank_size = [4.0, 4.0, 6.0]
+water_origin = [0.0, 0.0, 0.0]
+water_size = [4.0, 4.0, {H}]
+[fluid]
+dp = 0.1
+[bodies.pier]
+center = [2.0, 2.0]
+diameter = {D}
+[coupling]
+mode = "one-way"
+[structure]
+E = {E}
+nu = {NU}
+rho = {RHO}
+diameter = {D}
+length = {L}
+still_water_level = {H}
+mesh_size = 0.125
+"""
+
+
+def write_fake_history(out: Path, dp: float = 0.05) -> InterfaceLoad:
+    """The fake fluid: the surface lattice of a fluid body, the analytic pressure on it."""
+    levels = dp * (0.5 + np.arange(int(round(H / dp))))
+    body = vertical_cylinder_3d((0.0, 0.0), 0.5 * D, dp, 1, levels)
+    points = body.position + 0.5 * dp * body.normal
+    theta = np.arctan2(points[:, 1], points[:, 0])
+    pressure = RHO_G * (H - points[:, 2]) * np.cos(theta)
+    history = InterfaceHistory(out / "interface.h5")
+    history.create("pier", (2.0, 2.0, 0.0), body.normal, body.area)
+    load = None
+    for t, factor in ((0.0, 0.5), (1.0, 1.0)):
+        load = InterfaceLoad(t=t, dt=0.0, points=points, normals=body.normal, areas=body.area,
+                             traction=-factor * pressure[:, None] * body.normal)
+        history.append(load)
+    return load
+
+
+@pytest.fixture(scope="module")
+def fake_case(tmp_path_factory):
+    root = tmp_path_factory.mktemp("fake_fluid")
+    case = root / "case"
+    case.mkdir()
+    (case / "case.toml").write_text(FAKE_CASE)
+    out = root / "serial"
+    out.mkdir()
+    load = write_fake_history(out)
+    sphfsi("structure", str(case), "--out", str(out), "--from-fluid", check=True)
+    return case, out, load, json.loads((out / "summary.json").read_text())
+
+
+def test_fake_fluid_load_gives_the_beam_deflection(fake_case):
+    _, out, load, summary = fake_case
+    structure = summary["metrics"]["structure"]
+    coupling = summary["metrics"]["coupling"]
+    assert coupling["max_force_mismatch_rel"] < 1e-10
+    assert coupling["max_moment_mismatch_rel"] < 1e-10
+    # The particle lattice integrates the analytic field: Fx = −π R ρ g H²/2.
+    assert load.total_force()[0] == pytest.approx(-math.pi * 0.5 * D * RHO_G * H**2 / 2,
+                                                  rel=1e-10)
+    beam = analytic.Cantilever(E, NU, L, analytic.CircularSection(D))
+    q = lambda s: -math.pi * 0.5 * D * RHO_G * np.maximum(H - s, 0.0)  # noqa: E731
+    reference = float(beam.deflection(np.array([L]), q, breakpoints=(H,))[0])
+    tips = np.loadtxt(out / "structure_top_displacement.csv", delimiter=",", skiprows=1)
+    assert tips.shape == (2, 4)
+    assert tips[1, 1] == pytest.approx(reference, rel=0.01)
+    assert tips[0, 1] == pytest.approx(0.5 * tips[1, 1], rel=1e-9)  # linear in the load
+    assert structure["tip_displacement_max_m"] == pytest.approx(abs(tips[1, 1]), rel=1e-12)
+    assert structure["analysis"] == "quasi-static" and structure["frames"] == 2
+    reaction = np.loadtxt(out / "structure_base_reaction.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(reaction[1, 1:4], load.total_force(), rtol=1e-8,
+                               atol=1e-8 * abs(load.total_force()[0]))
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason=(
+    "environment, not a validation miss: mpirun is not installed (make test installs it)"))
+def test_structure_from_fluid_under_mpirun_matches_serial(fake_case, tmp_path):
+    case, serial_out, _, serial = fake_case
+    out = tmp_path / "mpi"
+    out.mkdir()
+    write_fake_history(out)
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    done = subprocess.run(
+        ["mpirun", "-n", "2", str(Path(sys.executable).with_name("sphfsi")), "structure",
+         str(case), "--out", str(out), "--from-fluid"],
+        cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    parallel = json.loads((out / "summary.json").read_text())["metrics"]["structure"]
+    assert parallel["mpi_ranks"] == 2
+    for name in ("structure_top_displacement.csv", "structure_base_reaction.csv"):
+        a, b = (np.loadtxt(d / name, delimiter=",", skiprows=1) for d in (serial_out, out))
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * np.abs(a).max(), err_msg=name)
+    assert parallel["tip_displacement_max_m"] == pytest.approx(
+        serial["metrics"]["structure"]["tip_displacement_max_m"], rel=1e-9)
+
+
+def test_from_fluid_without_history_is_a_clear_error(fake_case, tmp_path):
+    case = fake_case[0]
+    proc = sphfsi("structure", str(case), "--out", str(tmp_path / "empty"), "--from-fluid")
+    assert proc.returncode == 2
+    assert "no interface history" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_coupled_case_config_errors(tmp_path):
+    def error(text: str) -> str:
+        case = tmp_path / f"c{abs(hash(text))}"
+        case.mkdir()
+        (case / "case.toml").write_text(text)
+        proc = sphfsi("check", str(case), "--no-calibrate")
+        assert proc.returncode == 2, proc.stdout + proc.stderr
+        return proc.stderr
+
+    assert "bodies.pier.diameter" in error(FAKE_CASE.replace(f"diameter = {D}\nlength",
+                                                             "diameter = 0.4\nlength"))
+    assert "structure.still_water_level" in error(FAKE_CASE.replace(
+        f"still_water_level = {H}", "still_water_level = 2.0"))
+    assert "structure.load.type" in error(FAKE_CASE + '[structure.load]\ntype = "uniform_line"\n')
+    assert "coupling.mode" in error(FAKE_CASE.replace('mode = "one-way"', 'mode = "both"'))
+
+
+def test_quickstart_runs_one_way_end_to_end(tmp_path):
+    """The default case, coarse (D/4, 0.1 s): fluid, interface history, mapping, structure."""
+    out = tmp_path / "quickstart"
+    proc = sphfsi("run", str(CASES / "quickstart"), "--out", str(out), "--set", "fluid.dp=0.025",
+                  "--set", "time.end=0.1", "--set", "output.snapshots=false", check=True)
+    assert "tip displacement max" in proc.stdout and "peak von Mises" in proc.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    metrics = summary["metrics"]
+    assert metrics["coupling"]["mode"] == "one-way"
+    assert metrics["coupling"]["window_s"] == 0.02
+    assert metrics["coupling"]["max_force_mismatch_rel"] < 1e-10
+    assert metrics["coupling"]["max_moment_mismatch_rel"] < 1e-10
+    assert set(metrics["coupling"]["time_s"]) == {"fluid", "structure", "mapping"}
+    frames = InterfaceHistory(out / "interface.h5").read()
+    assert [round(f.t / 0.02) for f in frames] == list(range(6))
+    assert metrics["structure"]["frames"] == 6
+    # The in-line load pushes the pier downstream; its tip moves with the flow.
+    assert metrics["structure"]["tip_displacement_mean_m"][0] > 0.0
+    assert metrics["structure"]["tip_displacement_max_m"] > 0.0
+    for name in ("structure.xdmf", "structure_top_displacement.png", "interface_mapping.csv"):
+        assert (out / name).exists(), name
