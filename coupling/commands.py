@@ -64,11 +64,19 @@ def _one_way_structure(cfg: CaseConfig, out_dir: Path, summary: dict, log, comm=
 
     comm = comm or MPI.COMM_SELF
     start = time.perf_counter()
-    result = structure_from_history(cfg, out_dir, comm, log)
+    if cfg.structure.model == "elastic":
+        result = structure_from_history(cfg, out_dir, comm, log)
+    else:
+        from coupling.two_way import spring_one_way
+
+        result = spring_one_way(cfg, out_dir) if cfg.structure.model == "rigid-spring" else {
+            "structure": {"model": "rigid-fixed", "tip_displacement_max_m": 0.0,
+                          "tip_displacement_rms_m": 0.0},
+            "coupling": {"mode": "one-way", "time_s": {"structure": 0.0, "mapping": 0.0}}}
     if comm.rank != 0:
         return summary
     metrics = summary.setdefault("metrics", {})
-    metrics["structure"] = result["structure"]
+    metrics.update({k: v for k, v in result.items() if k != "coupling"})
     coupling = result["coupling"]
     coupling["time_s"]["fluid"] = summary.get("loop_time_s")
     metrics["coupling"] = coupling
@@ -97,7 +105,11 @@ def print_summary(summary: dict, out_dir: Path) -> None:
             lines.append(f"  {name}: mean Cd {body['cd_mean']:.4g}, Cl amplitude "
                          f"{body['cl_amplitude']:.4g}, St {body['strouhal']:.4g}, mean Fx "
                          f"{body.get('fx_mean_n', float('nan')):.4g} N")
-    if structure:
+    viv = summary.get("metrics", {}).get("viv")
+    if viv:
+        lines.append(f"  VIV: A/D {viv['amplitude_over_d']:.4g}, f/fN {viv['frequency_ratio']:.4g} "
+                     f"at U* {viv['reduced_velocity']:.4g}")
+    if structure and "analysis" in structure:
         coupling = summary["metrics"].get("coupling", {})
         lines.append(
             f"  structure ({structure['analysis']}, {structure['frames']} frames): tip "

@@ -282,6 +282,18 @@ class BodySection:
         0.0, "Speed of the force coefficients; 0 uses the mean inflow speed U.", unit="m/s",
         minimum=0.0,
     )
+    motion: str = option(
+        "none", "Prescribed motion: `none` (fixed, or moved by the coupling), `oscillation` "
+        "(d = A r(t) sin(2 pi t / T), r a (1 - cos)/2 ramp over motion_ramp_time).",
+        choices=("none", "oscillation"),
+    )
+    motion_amplitude: tuple[float, ...] = option(
+        [0.0, 0.0], "Amplitude vector A of the oscillation ([x, y]; horizontal in 3D).", unit="m"
+    )
+    motion_period: float = option(1.0, "Period T of the oscillation.", unit="s", minimum=0.0,
+                                  exclusive_minimum=True)
+    motion_ramp_time: float = option(1.0, "Duration of the ramp-up of the oscillation.",
+                                     unit="s", minimum=0.0)
 
 
 COUPLING_MODES = ("none", "one-way", "two-way")
@@ -595,6 +607,15 @@ def check_coupling(cfg: CaseConfig, structure_table: dict) -> None:
             f"Key 'structure.load.type' has value {load_type!r}; in a coupled case the fluid "
             "gives the load: leave [structure.load] out, or give type = 'none' (its gravity "
             "key still adds self-weight).")
+    if st.model == "rigid-spring":
+        st.check_rigid_spring()
+        if cfg.dim != 2:
+            raise ConfigError(
+                "Key 'structure.model' has value 'rigid-spring' in a 3D case; the "
+                "mass-spring-damper cylinder is available in 2D (per metre of span).")
+        if st.reduced_velocity > 0.0 and cfg.inflow_speed <= 0.0:
+            raise ConfigError("Key 'structure.reduced_velocity' needs an inflow speed (flow."
+                              "velocity or flow.reynolds) to set f_N = U / (U* D).")
     if st.model == "elastic":
         if cfg.dim != 3:
             raise ConfigError(
@@ -687,6 +708,14 @@ def check_flow(cfg: CaseConfig) -> None:
                 f"Key 'bodies.{name}.diameter' has value {body.diameter}; it must be at least "
                 f"2·fluid.dp = {2 * dp:g} m to be resolved at all."
             )
+        if body.motion != "none" and len(body.motion_amplitude) != 2:
+            raise ConfigError(
+                f"Key 'bodies.{name}.motion_amplitude' has value {list(body.motion_amplitude)}; "
+                "it must be [Ax, Ay].")
+        if body.motion != "none" and cfg.coupled and cfg.coupled_body[1] == name:
+            raise ConfigError(
+                f"Key 'bodies.{name}.motion' has value {body.motion!r}, but {name!r} is the "
+                "coupled structure, whose motion the coupling sets: use motion = 'none'.")
         if body.moment_point and len(body.moment_point) != cfg.dim:
             raise ConfigError(
                 f"Key 'bodies.{name}.moment_point' has value {list(body.moment_point)}; it must "

@@ -16,6 +16,7 @@ import numpy as np
 
 from coupling.config import CaseConfig
 from coupling.force_analysis import (
+    analysis_window,
     body_metrics,
     poiseuille_startup_velocity,
     relative_l2_error,
@@ -74,7 +75,7 @@ class FlowMonitor(Monitor):
             ob = sim.open_boundaries
             self._flux_last = (sim.time, ob.mass_in, ob.mass_out)
         self.history = None
-        if cfg.coupled and cfg.coupling.mode == "one-way":
+        if cfg.coupled and cfg.coupling.mode == "one-way" and cfg.structure.model == "elastic":
             body_id, name, _ = cfg.coupled_body
             recorder = InterfaceRecorder(sim, body_id, surfaces[body_id], cfg.structure_origin)
             self.history = HistoryWriter(recorder, out_dir / INTERFACE_NAME, name,
@@ -179,6 +180,8 @@ class FlowMonitor(Monitor):
                 stats = {"error": str(exc)}
             stats["reference_speed_m_s"] = speed
             stats["reference_area"] = area
+            if body.motion == "oscillation" and data is not None and data.size > 8:
+                stats.update(oscillation_coefficients(cfg, body, data, window))
             bodies[name] = stats
         out["bodies"] = bodies
         if self.flux is not None:
@@ -218,6 +221,48 @@ class FlowMonitor(Monitor):
             ax.legend()
             paths.append(_save(fig, self.out_dir / f"forces_{name}.png", plt))
         return paths
+
+
+def oscillation_coefficients(cfg: CaseConfig, body, data, window) -> dict:
+    r"""Added-mass and damping coefficients of a body in prescribed oscillation.
+
+    Each force row is the mean over its interval (t_{k−1}, t_k], so it is correlated with the
+    mean acceleration over the same interval, ā_k = (v(t_k) − v(t_{k−1}))/(t_k − t_{k−1}),
+    exactly, and with the mean velocity (d(t_k) − d(t_{k−1}))/(t_k − t_{k−1}). Along the
+    direction e of the amplitude, with the displaced volume V = π D²/4 (per metre in 2D):
+
+    .. math:: C_a = -\frac{\sum_k F_k\cdot e\, ā_k}{ρ V \sum_k ā_k^2}, \qquad
+              C_v = -\frac{\sum_k F_k\cdot e\, \bar v_k}{ρ V ω \sum_k \bar v_k^2}
+
+    (Morison's in-phase and quadrature parts; potential flow gives C_a = 1 for a circle and
+    C_v = 0). The sums run over the analysis window.
+    """
+    from fluid.bodies import ramped_oscillation
+
+    t = np.asarray(data["t"], dtype=float)
+    t0, t1 = analysis_window(t, window)
+    amplitude = np.zeros(cfg.dim)
+    amplitude[:2] = body.motion_amplitude
+    e = amplitude / np.linalg.norm(amplitude)
+    states = [ramped_oscillation(tk, amplitude, body.motion_period, body.motion_ramp_time)
+              for tk in t]
+    d = np.array([s[0] @ e for s in states])
+    v = np.array([s[1] @ e for s in states])
+    span = np.diff(t)
+    mean_a = np.diff(v) / span
+    mean_v = np.diff(d) / span
+    force = np.column_stack([data[f"F{a}"] for a in "xyz"[: cfg.dim]])[1:] @ e
+    inside = (t[1:] > t0) & (t[1:] <= t1)
+    volume = np.pi * body.diameter**2 / 4.0
+    if cfg.dim == 3:
+        volume *= cfg.water_level
+    omega = 2.0 * np.pi / body.motion_period
+    rho = cfg.fluid.rho0
+    ca = -np.sum(force[inside] * mean_a[inside]) / (rho * volume * np.sum(mean_a[inside] ** 2))
+    cv = -np.sum(force[inside] * mean_v[inside]) / (
+        rho * volume * omega * np.sum(mean_v[inside] ** 2))
+    return {"added_mass_coefficient": float(ca), "damping_coefficient": float(cv),
+            "keulegan_carpenter": float(2 * np.pi * np.linalg.norm(amplitude) / body.diameter)}
 
 
 def write_surface_frame(path: Path, t: float, step: int, particle_position: np.ndarray,

@@ -27,7 +27,7 @@ from coupling.output import (
     write_json,
 )
 from coupling.progress import Progress
-from fluid.bodies import cylinder_rings_2d, vertical_cylinder_3d
+from fluid.bodies import cylinder_rings_2d, ramped_oscillation, vertical_cylinder_3d
 from fluid.geometry import build_flow_domain, build_tank
 from fluid.open_boundaries import OpenBoundaries
 from fluid.particles import FLUID, SPARE
@@ -156,9 +156,47 @@ def _next_time(t: float, interval: float) -> float:
     return (math.floor(t / interval + 1e-9) + 1) * interval
 
 
-def save_checkpoint(sim: Simulation, out_dir: Path) -> None:
+def save_checkpoint(sim: Simulation, out_dir: Path, coupler=None) -> None:
     arrays, attrs, extra = sim.checkpoint_state()
+    if coupler is not None:
+        extra = {**extra, **coupler.checkpoint_extra()}
     write_checkpoint(out_dir / CHECKPOINT_NAME, arrays, attrs, extra)
+
+
+class PrescribedMotions:
+    """Bodies that move as their case prescribes (``bodies.<name>.motion``), set every step."""
+
+    def __init__(self, cfg: CaseConfig, sim: Simulation) -> None:
+        self.bodies = [(i, body) for i, (_, body) in enumerate(cfg.bodies)
+                       if body.motion != "none"]
+        self.reference = {i: sim.particles.position[sim.body_members(i)].copy()
+                          for i, _ in self.bodies}
+        self.dim = sim.dim
+
+    def kinematics(self, body, t: float):
+        amplitude = np.zeros(self.dim)
+        amplitude[:2] = body.motion_amplitude
+        return ramped_oscillation(t, amplitude, body.motion_period, body.motion_ramp_time)
+
+    def apply(self, sim: Simulation) -> None:
+        for i, body in self.bodies:
+            d, v, a = self.kinematics(body, sim.time)
+            sim.set_body_motion(i, self.reference[i] + d, v, a)
+
+    def resumed(self, sim: Simulation) -> None:
+        for i, body in self.bodies:
+            d, _, _ = self.kinematics(body, sim.time)
+            self.reference[i] = sim.particles.position[sim.body_members(i)] - d
+
+
+def make_coupler(cfg: CaseConfig, sim: Simulation, out_dir: Path, resume_time: float | None):
+    """The two-way coupling of a case (None for a fluid-only or one-way case)."""
+    if not (cfg.coupled and cfg.coupling.mode == "two-way"):
+        return None
+    from coupling.two_way import ElasticCoupling, RigidSpringCoupling
+
+    cls = ElasticCoupling if cfg.structure.model == "elastic" else RigidSpringCoupling
+    return cls(cfg, sim, out_dir, resume_time)
 
 
 def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logger) -> dict:
@@ -166,6 +204,7 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
     wall_start = time.perf_counter()
     sim = build_simulation(cfg)
     resume_time = None
+    extra = None
     if resume:
         checkpoint = out_dir / CHECKPOINT_NAME
         if not checkpoint.exists():
@@ -182,10 +221,19 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
                  cfg.dim, cfg.fluid.dp, cfg.smoothing_length, sim.scheme.c0)
 
     monitor = make_monitor(cfg, out_dir, resume_time, sim, sim.body_surfaces)
+    coupler = make_coupler(cfg, sim, out_dir, resume_time)
+    if coupler is not None and extra is not None:
+        coupler.restore_extra(sim, extra)
+    motions = PrescribedMotions(cfg, sim) if any(
+        b.motion != "none" for _, b in cfg.bodies) else None
+    if motions is not None and resume:
+        motions.resumed(sim)
     snapshots = SnapshotWriter(out_dir, cfg.dim, resume_time=resume_time) if (
         cfg.output.snapshots) else None
     sim.start()
     if not resume:
+        if coupler is not None:
+            coupler.start(sim)
         monitor.start(sim)
         monitor.sample(sim)
         monitor.snapshot(sim)
@@ -214,7 +262,12 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         nonlocal next_snapshot, next_series, next_checkpoint, last_wall_checkpoint
         if stop_requested:
             raise KeyboardInterrupt
+        # The loads first, at the state the last rates were evaluated at; then the body moves.
         monitor.on_step(s)
+        if coupler is not None:
+            coupler.after_step(s)
+        if motions is not None:
+            motions.apply(s)
         if s.time >= next_series - 1e-12:
             monitor.sample(s)
             next_series = _next_time(s.time, cfg.series_interval)
@@ -227,7 +280,7 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
             time.monotonic() - last_wall_checkpoint >= cfg.checkpoint.wall_interval
         )
         if s.time >= next_checkpoint - 1e-12 or wall_due:
-            save_checkpoint(s, out_dir)
+            save_checkpoint(s, out_dir, coupler)
             next_checkpoint = _next_time(s.time, cfg.checkpoint.interval)
             last_wall_checkpoint = time.monotonic()
         progress.update(s.time, s.step_count)
@@ -240,7 +293,7 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         log.error("the last checkpoint (if any) is kept in %s", out_dir / CHECKPOINT_NAME)
     except KeyboardInterrupt:
         status, reason = "failed", "interrupted by the user"
-        save_checkpoint(sim, out_dir)
+        save_checkpoint(sim, out_dir, coupler)
         log.error("interrupted at t = %.6g s; checkpoint written, continue with --resume",
                   sim.time)
     finally:
@@ -253,9 +306,13 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         if snapshots is not None and snapshots.entries and snapshots.entries[-1]["time"] < sim.time:
             snapshots.write(sim.time, sim.step_count, _snapshot_fields(sim))
         monitor.sample(sim)
-        save_checkpoint(sim, out_dir)
+        save_checkpoint(sim, out_dir, coupler)
     monitor.close()
     metrics = monitor.metrics(sim) if status == "completed" else {}
+    if coupler is not None:
+        coupler.close()
+        if status == "completed":
+            metrics.update(coupler.metrics(out_dir, loop_time))
     steps = sim.step_count - steps_at_start
     n = sim.particles.count
     summary = {

@@ -157,6 +157,27 @@ class StructureConfig:
     water_density: float = option(1000.0, "Water density rho_w (added mass, hydrostatic and "
                                   "Morison loads).", unit="kg/m3", minimum=0.0,
                                   exclusive_minimum=True)
+    mass_ratio: float = option(
+        0.0, "rigid-spring: mass ratio m* = m / (rho_w pi D^2 / 4), per metre of span in 2D; "
+        "0: give `mass`.", minimum=0.0)
+    mass: float = option(0.0, "rigid-spring: the moving mass (kg/m in 2D) when mass_ratio is 0.",
+                         unit="kg/m", minimum=0.0)
+    reduced_velocity: float = option(
+        0.0, "rigid-spring: U* = U / (f_N D), which sets the natural frequency f_N from the "
+        "inflow speed; 0: give `natural_frequency` or `stiffness`.", minimum=0.0)
+    natural_frequency: float = option(
+        0.0, "rigid-spring: natural frequency f_N in vacuum (when reduced_velocity is 0).",
+        unit="Hz", minimum=0.0)
+    stiffness: float = option(
+        0.0, "rigid-spring: spring stiffness k per free axis (N/m per metre in 2D), used when "
+        "neither reduced_velocity nor natural_frequency is given.", unit="N/m2", minimum=0.0)
+    damping_ratio: float = option(
+        0.0, "rigid-spring: damping ratio zeta, c = 2 zeta m (2 pi f_N).", minimum=0.0,
+        maximum=1.0)
+    free_axes: str = option(
+        "cross-flow", "rigid-spring: the directions the body may move in: `cross-flow` (y, the "
+        "classic VIV set-up), `in-line` (x) or `both`.",
+        choices=("cross-flow", "in-line", "both"))
     load: StructureLoadConfig = subsection(StructureLoadConfig, "The prescribed load.")
 
     def __post_init__(self) -> None:
@@ -186,6 +207,17 @@ class StructureConfig:
         if self.analysis == "dynamic" and self.dt > self.end_time:
             raise ConfigError(f"Key 'structure.dt' has value {self.dt!r}; it must not exceed "
                               f"structure.end_time = {self.end_time} s.")
+
+    def check_rigid_spring(self) -> None:
+        """A rigid-spring model needs a mass and a frequency (or stiffness)."""
+        if self.mass_ratio <= 0.0 and self.mass <= 0.0:
+            raise ConfigError("Keys 'structure.mass_ratio' and 'structure.mass' are both 0; "
+                              "structure.model = 'rigid-spring' needs one of them above 0.")
+        if max(self.reduced_velocity, self.natural_frequency, self.stiffness) <= 0.0:
+            raise ConfigError(
+                "Keys 'structure.reduced_velocity', 'structure.natural_frequency' and "
+                "'structure.stiffness' are all 0; structure.model = 'rigid-spring' needs one "
+                "of them above 0.")
 
     @property
     def wetted_length(self) -> float:

@@ -209,6 +209,9 @@ def main() -> None:
 
     flow_sections(lines, _load, _missing, _rev, _pct, RUNS, IMAGES)
     structure_section(lines)
+    from coupling.coupling_report import coupling_sections
+
+    coupling_sections(lines, _load, _missing, _rev, IMAGES)
     notes = RUNS / "notes.md"
     if notes.exists():
         lines += [notes.read_text()]

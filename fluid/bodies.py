@@ -152,3 +152,30 @@ def inside_cylinder(points: ArrayLike, center: ArrayLike, radius: float,
 def body_surface_area(body: BodyParticles) -> float:
     """Σ area over the body's particles: the perimeter (2D) or lateral area (3D) it represents."""
     return float(np.sum(body.area))
+
+
+def ramped_oscillation(t: float, amplitude: ArrayLike, period: float,
+                       ramp_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""Displacement, velocity and acceleration of a prescribed oscillation that starts at rest.
+
+    .. math::
+        d(t) = A\, r(t) \sin\omega t, \qquad
+        r(t) = \tfrac12 \big(1 - \cos(\pi t / T_r)\big) \ (t < T_r), \quad 1 \ (t \ge T_r),
+
+    with ω = 2π/T. The (1 − cos)/2 envelope makes d, v and a continuous at t = 0 (an impulsive
+    start would send a pressure wave through the weakly compressible fluid). v and a are the
+    exact time derivatives, r' and r'' included.
+    """
+    amplitude = np.asarray(amplitude, dtype=float)
+    omega = 2.0 * np.pi / period
+    if ramp_time > 0.0 and t < ramp_time:
+        k = np.pi / ramp_time
+        r = 0.5 * (1.0 - np.cos(k * t))
+        dr, ddr = 0.5 * k * np.sin(k * t), 0.5 * k * k * np.cos(k * t)
+    else:
+        r, dr, ddr = 1.0, 0.0, 0.0
+    s, c = np.sin(omega * t), np.cos(omega * t)
+    displacement = amplitude * r * s
+    velocity = amplitude * (dr * s + r * omega * c)
+    acceleration = amplitude * (ddr * s + 2.0 * dr * omega * c - r * omega * omega * s)
+    return displacement, velocity, acceleration

@@ -330,6 +330,20 @@ class Simulation:
         members = np.flatnonzero((p.kind == BODY) & (p.body_id == body_id))
         return members[np.argsort(p.ident[members], kind="stable")].astype(np.int64)
 
+    def set_body_motion(self, body_id: int, position: np.ndarray, velocity: np.ndarray,
+                        acceleration: np.ndarray) -> None:
+        """Prescribe where one body's particles are and how they move.
+
+        ``position`` is (n, dim) in :meth:`body_members` order; ``velocity`` and
+        ``acceleration`` are (n, dim) or (dim,) for a rigid translation. The velocity enters the
+        no-slip wall condition and the acceleration the Adami wall pressure, p_w = Σ p_f W +
+        (g − a_w)·Σ ρ_f r_wf W, at the next rate evaluation.
+        """
+        members = self.body_members(body_id)
+        self.particles.position[members] = position
+        self.particles.velocity[members] = velocity
+        self.wall_acceleration[members] = acceleration
+
     # The integrators see the Simulation as their state.
     @property
     def position(self) -> np.ndarray:
@@ -595,6 +609,7 @@ class Simulation:
         extra.update({f"history_{k}": v for k, v in self.integrator.history().items()})
         extra["sound"] = self.sound
         extra["velocity_viscous"] = self.velocity_viscous
+        extra["wall_acceleration"] = self.wall_acceleration
         attrs = {"time": self.time, "step": self.step_count, "last_dt": self.last_dt,
                  "evaluations": self.evaluations, "interactions": self.interactions,
                  "integrator": self.integrator.name}
@@ -622,7 +637,9 @@ class Simulation:
         )
         self.sound = np.array(extra["sound"])
         self.velocity_viscous = np.array(extra["velocity_viscous"])
-        self.wall_acceleration = np.zeros_like(self.particles.velocity)
+        self.wall_acceleration = (np.array(extra["wall_acceleration"])
+                                  if "wall_acceleration" in extra
+                                  else np.zeros_like(self.particles.velocity))
         self._allocate_sps(n)
         if "sps_tau" in extra:
             self.sps_tau = np.array(extra["sps_tau"])

@@ -1,0 +1,100 @@
+"""The coupling sections of docs/validation.md (see :mod:`coupling.validation_report`): added
+mass, VIV of an elastically mounted cylinder, and one-way against two-way on the piers. Every
+number comes from a run's summary.json in docs/runs/."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+VIV_REDUCED_VELOCITIES = (3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
+VIV_LOCKIN_BAND = (0.4, 0.65)  # peak A/D, Prasanth & Mittal 2008 (laminar 2D, m* = 10)
+PIER_RUNS = [("pier-current-oneway", "stiff", "one-way"),
+             ("pier-current-twoway", "stiff", "two-way"),
+             ("pier-lockin", "flexible", "one-way"),
+             ("pier-lockin-twoway", "flexible", "two-way")]
+
+
+def added_mass_section(lines, load, missing, rev) -> None:
+    lines += ["## Added mass of a cylinder oscillating in still water (2D)", "",
+              "Prescribed x = A sin(2πt/T) after a one-period ramp, KC = 0.63, β = D²/(νT) = "
+              "1e4; Ca from the in-phase part of the force over two periods, against potential "
+              "theory Ca = 1 (target: within 10 %).", "",
+              "| run | D/dp | Ca | error | Cv (quadrature) | wall time | commit |",
+              "|---|---|---|---|---|---|---|"]
+    s = load("oscillating-cylinder")
+    if s is None:
+        lines += [missing("oscillating-cylinder"), ""]
+        return
+    b = s["metrics"]["bodies"]["cylinder"]
+    per_d = 0.1 / s["config"]["fluid"]["dp"]
+    ca = b["added_mass_coefficient"]
+    lines += [f"| oscillating-cylinder | {per_d:.0f} | {ca:.3f} | {100 * (ca - 1):+.1f} % | "
+              f"{b['damping_coefficient']:.3f} | {s['wall_time_s']:.0f} s | {rev(s)} |", ""]
+
+
+def viv_section(lines, load, missing, rev, images: Path) -> None:
+    lines += ["## VIV of an elastically mounted cylinder, Re = 100, m* = 10, ζ = 0 (2D)", "",
+              "Two-way coupling, cross-flow only (`cases/viv-re100`). Band (Prasanth & Mittal "
+              "2008, laminar 2D): peak A/D 0.4–0.65 in lock-in with f/fN ≈ 1, A/D < 0.1 "
+              "outside.", "",
+              "| U* | A/D | f/fN | St of the motion | wall time | commit |",
+              "|---|---|---|---|---|---|"]
+    points = []
+    for u_star in VIV_REDUCED_VELOCITIES:
+        name = f"viv-re100-ustar-{u_star:g}"
+        s = load(name)
+        if s is None:
+            lines.append(missing(name))
+            continue
+        v = s["metrics"]["viv"]
+        st = v["frequency_hz"] * 0.1 / s["metrics"]["inflow_speed_m_s"]
+        points.append((u_star, v["amplitude_over_d"]))
+        lines.append(f"| {u_star:g} | {v['amplitude_over_d']:.3f} | {v['frequency_ratio']:.3f} "
+                     f"| {st:.3f} | {s['wall_time_s']:.0f} s | {rev(s)} |")
+    lines.append("")
+    if points:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        u, a = zip(*points, strict=True)
+        ax.plot(u, a, "o-", label="sphfsi (two-way)")
+        ax.axhspan(*VIV_LOCKIN_BAND, color="0.85", label="lock-in band (peak A/D)")
+        ax.set_xlabel("U* = U/(fN D)")
+        ax.set_ylabel("A/D")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(images / "viv_amplitude.png", dpi=120)
+        plt.close(fig)
+        lines += ["![VIV amplitude against U*](img/viv_amplitude.png)", ""]
+
+
+def pier_section(lines, load, missing, rev) -> None:
+    lines += ["## One-way against two-way on the 3D pier", "",
+              "The same current on a stiff pier (`cases/pier-current-oneway`, fN ≫ shedding) "
+              "and a flexible one near lock-in (`cases/pier-lockin`), each one-way (dynamic "
+              "over the stored history) and two-way (`--set coupling.mode=two-way`, the same "
+              "window and Newmark step). Target: the stiff pier's two-way tip response within "
+              "2 % of one-way; the flexible one differs measurably.", "",
+              "| run | pier | mode | tip max (m) | tip rms (m) | force mismatch | fluid s | "
+              "structure s | mapping s | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, pier, mode in PIER_RUNS:
+        s = load(name)
+        if s is None:
+            lines.append(missing(name))
+            continue
+        st, c = s["metrics"]["structure"], s["metrics"]["coupling"]
+        t = c["time_s"]
+        lines.append(
+            f"| {name} | {pier} | {mode} | {st['tip_displacement_max_m']:.4g} | "
+            f"{st['tip_displacement_rms_m']:.4g} | {c['max_force_mismatch_rel']:.1e} | "
+            f"{t.get('fluid') or 0:.0f} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
+    lines.append("")
+
+
+def coupling_sections(lines, load, missing, rev, images: Path) -> None:
+    added_mass_section(lines, load, missing, rev)
+    viv_section(lines, load, missing, rev, images)
+    pier_section(lines, load, missing, rev)

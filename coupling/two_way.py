@@ -1,0 +1,439 @@
+"""Two-way coupling of the fluid with a rigid body on springs (and the rigid-spring one-way).
+
+Explicit (staggered) scheme, per coupling window [t_n, t_n + Δt_c]:
+
+1. the fluid sub-cycles its steps with the body moving on the predictor
+   u(τ) = u_n + v_n τ + a_n τ²/2 (its velocity and acceleration enter the wall condition);
+2. the window's mean fluid force goes to the structure's Newmark step;
+3. the displacement, velocity and acceleration come back;
+4. the body's particles move there for the next window.
+
+``coupling.interval = 0`` makes every fluid step a window (the tightest explicit coupling).
+With the mass ratios of the VIV cases (m* ≥ 2 in 2D) the explicit scheme is stable: the
+added-mass instability of staggered schemes needs m_a/m above about 1 (Causin, Gerbeau & Nobile
+2005), and m_a/m = 1/m* for a circle.
+
+The same spring can be driven one-way by a stored force history (the body held fixed in the
+fluid): :func:`spring_one_way`. The difference between the two is the feedback of the motion on
+the flow, which is what lock-in is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling.config import CaseConfig
+from coupling.force_analysis import analysis_window, dominant_frequency
+from coupling.output import CsvSeries
+from fluid.forces import BodyForces
+from structure.rigid import SpringMassDamper, SpringParameters, SpringState
+
+MOTION_NAME = "structure_motion.csv"
+FREE_AXES = {"cross-flow": (False, True, False), "in-line": (True, False, False),
+             "both": (True, True, False)}
+
+
+def spring_parameters(case: CaseConfig) -> tuple[SpringParameters, dict]:
+    """m, k, c of ``[structure]`` (rigid-spring), and the resolved m*, f_N, U*, ζ."""
+    st = case.structure
+    _, _, body = case.coupled_body
+    displaced = st.water_density * math.pi * body.diameter**2 / 4.0  # per metre in 2D
+    mass = st.mass_ratio * displaced if st.mass_ratio > 0.0 else st.mass
+    speed = case.inflow_speed
+    if st.reduced_velocity > 0.0:
+        frequency = speed / (st.reduced_velocity * body.diameter)
+    elif st.natural_frequency > 0.0:
+        frequency = st.natural_frequency
+    else:
+        frequency = math.sqrt(st.stiffness / mass) / (2.0 * math.pi)
+    parameters = SpringParameters.from_frequency(mass, frequency, st.damping_ratio)
+    info = {
+        "mass_kg_per_m": mass,
+        "mass_ratio": mass / displaced,
+        "natural_frequency_hz": frequency,
+        "reduced_velocity": speed / (frequency * body.diameter) if speed > 0.0 else math.nan,
+        "damping_ratio": st.damping_ratio,
+        "stiffness_n_per_m2": parameters.stiffness,
+        "damping_ns_per_m2": parameters.damping,
+    }
+    return parameters, info
+
+
+class RigidSpringCoupling:
+    """Explicit two-way coupling of one body of a Simulation with a mass–spring–damper."""
+
+    def __init__(self, case: CaseConfig, sim, out_dir: Path, resume_time: float | None) -> None:
+        self.case = case
+        self.body_id, self.name, body = case.coupled_body
+        self.diameter = body.diameter
+        self.dim = sim.dim
+        self.rigid_fixed = case.structure.model == "rigid-fixed"
+        parameters, self.info = (SpringParameters(1.0, 0.0, 0.0), {}) if self.rigid_fixed else (
+            spring_parameters(case))
+        free = (False, False, False) if self.rigid_fixed else FREE_AXES[case.structure.free_axes]
+        self.spring = SpringMassDamper(parameters, free)
+        self.forces = BodyForces(sim, [np.zeros(self.dim)] * len(case.bodies))
+        self.window = case.coupling.interval
+        members = sim.body_members(self.body_id)
+        self.reference = sim.particles.position[members].copy()
+        self.series = CsvSeries(out_dir / MOTION_NAME,
+                                ["t", "ux", "uy", "vx", "vy", "Fx", "Fy"],
+                                resume_time=resume_time)
+        self._force_sum = np.zeros(3)
+        self._weight = 0.0
+        self._window_start = sim.time
+        self.windows = 0
+        self.structure_time = 0.0
+
+    # -- fluid side ------------------------------------------------------------------------
+    def _fluid_force(self) -> np.ndarray:
+        load = self.forces.load(self.body_id)
+        out = np.zeros(3)
+        out[: self.dim] = load.force
+        return out
+
+    def _place_body(self, sim, tau: float) -> None:
+        """Move the body's particles to the predictor at τ after the window start."""
+        s = self.spring.state
+        u = s.displacement + s.velocity * tau + 0.5 * s.acceleration * tau * tau
+        v = s.velocity + s.acceleration * tau
+        d = self.dim
+        sim.set_body_motion(self.body_id, self.reference + u[:d], v[:d], s.acceleration[:d])
+
+    def start(self, sim) -> None:
+        """At t = 0: the spring at rest under the initial fluid force."""
+        self.spring.initialize(self._fluid_force(), sim.time)
+        self._window_start = sim.time
+        self._record(sim.time)
+
+    def after_step(self, sim) -> None:
+        """Accumulate the force; at the end of a window, step the spring and move the body."""
+        clock = time.perf_counter()
+        self._force_sum += sim.last_dt * self._fluid_force()
+        self._weight += sim.last_dt
+        if sim.time >= self._window_start + self.window - 1e-12:
+            force = self._force_sum / self._weight
+            self.spring.step(force, sim.time - self._window_start)
+            self._force_sum[:] = 0.0
+            self._weight = 0.0
+            self._window_start = sim.time
+            self.windows += 1
+            self._record(sim.time)
+        self._place_body(sim, sim.time - self._window_start)
+        self.structure_time += time.perf_counter() - clock
+
+    def _record(self, t: float) -> None:
+        s = self.spring.state
+        self.series.append([t, s.displacement[0], s.displacement[1], s.velocity[0],
+                            s.velocity[1], s.force[0], s.force[1]])
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def checkpoint_extra(self) -> dict[str, np.ndarray]:
+        s = self.spring.state
+        return {"coupling_spring": np.concatenate([[s.t], s.displacement, s.velocity,
+                                                   s.acceleration, s.force]),
+                "coupling_window": np.concatenate([[self._window_start, self._weight],
+                                                   self._force_sum])}
+
+    def restore_extra(self, sim, extra: dict) -> None:
+        v = np.asarray(extra["coupling_spring"])
+        self.spring.restore(SpringState(float(v[0]), v[1:4].copy(), v[4:7].copy(),
+                                        v[7:10].copy(), v[10:13].copy()))
+        w = np.asarray(extra["coupling_window"])
+        self._window_start, self._weight = float(w[0]), float(w[1])
+        self._force_sum = w[2:5].copy()
+        members = sim.body_members(self.body_id)
+        tau = sim.time - self._window_start
+        s = self.spring.state
+        u = s.displacement + s.velocity * tau + 0.5 * s.acceleration * tau * tau
+        self.reference = sim.particles.position[members] - u[: self.dim]
+
+    def close(self) -> None:
+        self.series.close()
+
+    def metrics(self, out_dir: Path, fluid_time: float) -> dict:
+        out = response_metrics(self.case, out_dir / MOTION_NAME, self.diameter, self.info)
+        out["coupling"] = {
+            "mode": "two-way",
+            "scheme": "explicit",
+            "window_s": self.window,
+            "windows": self.windows,
+            "iterations_mean": 1.0,
+            "max_force_mismatch_rel": 0.0,
+            "max_moment_mismatch_rel": 0.0,
+            "time_s": {"fluid": fluid_time - self.structure_time,
+                       "structure": self.structure_time, "mapping": 0.0},
+        }
+        return out
+
+
+def response_metrics(case: CaseConfig, motion_csv: Path, diameter: float, info: dict) -> dict:
+    """``metrics.structure`` and ``metrics.viv`` from a body-motion series."""
+    data = np.genfromtxt(motion_csv, delimiter=",", names=True)
+    t = np.atleast_1d(data["t"])
+    u = np.column_stack([np.atleast_1d(data["ux"]), np.atleast_1d(data["uy"])])
+    horizontal = np.linalg.norm(u, axis=1)
+    window = list(case.metrics.analysis_window) or None
+    note = None
+    try:
+        t0, t1 = analysis_window(t, window)
+    except ValueError as exc:  # a run stopped before its window: report over what there is
+        t0, t1, note = float(t[0]), float(t[-1]), str(exc)
+    inside = (t >= t0) & (t <= t1)
+    structure = {
+        "model": case.structure.model,
+        "tip_displacement_max_m": float(horizontal.max()),
+        "tip_displacement_rms_m": float(np.sqrt(np.mean(horizontal[inside] ** 2))),
+        "tip_displacement_mean_m": [float(u[inside, 0].mean()), float(u[inside, 1].mean()), 0.0],
+        "analysis_window_s": [float(t0), float(t1)],
+        **info,
+    }
+    if note is not None:
+        structure["analysis_window_note"] = note
+    out = {"structure": structure}
+    if case.structure.model == "rigid-spring":
+        axis = 0 if case.structure.free_axes == "in-line" else 1
+        y = u[inside, axis]
+        frequency, quality = dominant_frequency(t, u[:, axis], (t0, t1))
+        out["viv"] = {
+            "amplitude_over_d": peak_amplitude(y) / diameter,
+            "max_amplitude_over_d": float(np.max(np.abs(y - y.mean()))) / diameter
+            if y.size else math.nan,
+            "frequency_hz": frequency,
+            "frequency_ratio": frequency / info["natural_frequency_hz"],
+            "spectrum_peak_quality": quality,
+            "reduced_velocity": info["reduced_velocity"],
+            "mass_ratio": info["mass_ratio"],
+            "damping_ratio": info["damping_ratio"],
+            "axis": "xy"[axis],
+        }
+    return out
+
+
+def peak_amplitude(y: np.ndarray) -> float:
+    """The mean of |peaks| of y − mean(y): local maxima above and minima below the mean."""
+    if y.size < 3:
+        return math.nan
+    c = y - y.mean()
+    inner = c[1:-1]
+    maxima = inner[(inner > c[:-2]) & (inner >= c[2:]) & (inner > 0.0)]
+    minima = inner[(inner < c[:-2]) & (inner <= c[2:]) & (inner < 0.0)]
+    peaks = np.abs(np.concatenate([maxima, minima]))
+    return float(peaks.mean()) if peaks.size else 0.0
+
+
+def spring_one_way(case: CaseConfig, out_dir: Path) -> dict:
+    """The spring driven by the fixed body's force history ``forces_<body>.csv`` (one-way)."""
+    _, name, body = case.coupled_body
+    data = np.genfromtxt(out_dir / f"forces_{name}.csv", delimiter=",", names=True)
+    t = np.atleast_1d(data["t"])
+    force = np.zeros((t.size, 3))
+    force[:, 0], force[:, 1] = data["Fx"], data["Fy"]
+    parameters, info = spring_parameters(case)
+    spring = SpringMassDamper(parameters, FREE_AXES[case.structure.free_axes])
+    spring.initialize(force[0], float(t[0]))
+    series = CsvSeries(out_dir / MOTION_NAME, ["t", "ux", "uy", "vx", "vy", "Fx", "Fy"])
+    clock = time.perf_counter()
+    for k in range(t.size):
+        if k:
+            spring.step(force[k], float(t[k] - t[k - 1]))
+        s = spring.state
+        series.append([float(t[k]), s.displacement[0], s.displacement[1], s.velocity[0],
+                       s.velocity[1], force[k, 0], force[k, 1]])
+    series.close()
+    out = response_metrics(case, out_dir / MOTION_NAME, body.diameter, info)
+    out["coupling"] = {"mode": "one-way", "window_s": case.series_interval,
+                       "iterations_mean": 1.0, "max_force_mismatch_rel": 0.0,
+                       "max_moment_mismatch_rel": 0.0,
+                       "time_s": {"structure": time.perf_counter() - clock, "mapping": 0.0}}
+    return out
+
+
+class ElasticCoupling:
+    """Explicit two-way coupling of one 3D body with the dolfinx pier (serial structure).
+
+    Per window of ``coupling.interval`` (fixed, so the pier's Newmark operator is factorised
+    once; a window closes at the first fluid step past its end and the next one starts where it
+    should have ended, so the two clocks never drift apart by more than one fluid step):
+
+    1. the body-surface forces (lumped as in :class:`~coupling.recorder.InterfaceRecorder`) are
+       averaged over the window;
+    2. mapped conservatively onto the ``wetted_surface`` facets, assembled and stepped;
+    3. the displacement at the lateral facets' centroids comes back;
+    4. interpolated (linear MLS, exact for rigid motions) to every body particle above the bed,
+       which move there with the window-mean velocity and acceleration; those below the bed
+       stay.
+    """
+
+    def __init__(self, case: CaseConfig, sim, out_dir: Path, resume_time: float | None) -> None:
+        from mpi4py import MPI
+
+        from coupling.mapping import LoadMapping, MotionMapping
+        from coupling.recorder import InterfaceRecorder, pad3
+        from coupling.structure_stage import _tip_probe, build_model
+
+        st = case.structure
+        self.case = case
+        self.body_id, self.name, body = case.coupled_body
+        self.dim = sim.dim
+        self.window = case.coupling_interval
+        clock = time.perf_counter()
+        # The moving fluid provides the added mass: the structure's own model of it is off.
+        self.model, self.build_metrics, _, _ = build_model(
+            dataclasses.replace(st, added_mass_coefficient=0.0), out_dir, MPI.COMM_SELF,
+            lambda *_: None)
+        facets = self.model.facet_set("wetted_surface").gather()
+        self.mapping = LoadMapping(facets.centroids, facets.areas,
+                                   moment_origin=self.model.base_centre)
+        self.recorder = InterfaceRecorder(sim, self.body_id, sim.body_surfaces[self.body_id],
+                                          case.structure_origin)
+        lateral = [self.model.facet_set(g).gather() for g in ("wetted_surface", "dry_surface")
+                   if self.model.domain.has_group(g)]
+        # Centroids of curved facets, pulled just inside so that the mesh contains them.
+        points = np.concatenate([f.centroids - 1e-3 * body.diameter * f.normals
+                                 for f in lateral])
+        self.evaluate = self.model.point_locator(points)
+        members = sim.body_members(self.body_id)
+        self.reference = sim.particles.position[members].copy()
+        local = pad3(self.reference) - np.asarray(case.structure_origin)
+        self.above = local[:, 2] >= 0.0
+        self.motion_map = MotionMapping(points, local[self.above])
+        self._u_prev = np.zeros((self.reference.shape[0], 3))
+        self._v_prev = np.zeros_like(self._u_prev)
+        self.forces = BodyForces(sim, [np.zeros(self.dim)] * len(case.bodies))
+        self.solver = self.model.dynamic(self.window, st.time_integrator, st.rho_infinity)
+        self.self_weight = self.model.gravity_load(st.load.gravity)
+        self.tip_probe = _tip_probe(self.model, st)
+        self.series = CsvSeries(out_dir / "structure_top_displacement.csv",
+                                ["t", "ux", "uy", "uz"], resume_time=resume_time)
+        self.writer = self.model.writer(out_dir / "structure.xdmf")
+        self.output_every = st.output_every
+        self.peak_stress = [0.0, 0.0]
+        self._window_start = sim.time
+        self.windows = 0
+        self.force_mismatch = 0.0
+        self.moment_mismatch = 0.0
+        self.structure_time = time.perf_counter() - clock
+        self.mapping_time = 0.0
+
+    def _vector(self, load):
+        from coupling.mapping import relative_mismatch
+
+        clock = time.perf_counter()
+        mapped = self.mapping.map(load)
+        vector = self.model.traction_load_global("wetted_surface", mapped.traction)
+        force, moment = self.model.resultant(vector)
+        self.force_mismatch = max(self.force_mismatch, relative_mismatch(
+            force, mapped.force_source, mapped.force_scale))
+        self.moment_mismatch = max(self.moment_mismatch, relative_mismatch(
+            moment, mapped.moment_source, mapped.moment_scale))
+        vector.axpy(1.0, self.self_weight)
+        self.mapping_time += time.perf_counter() - clock
+        return vector
+
+    def start(self, sim) -> None:
+        members, pressure, viscous = self.forces.particle_forces(self.body_id)
+        vector = self._vector(self.recorder.emit(sim, pressure + viscous))
+        self.solver.initialize(vector, t=sim.time)
+        vector.destroy()
+        self._window_start = sim.time
+        self.series.append([sim.time, *self.tip_probe(self.solver.u)[0]])
+
+    def after_step(self, sim) -> None:
+        clock = time.perf_counter()
+        _, pressure, viscous = self.forces.particle_forces(self.body_id)
+        self.recorder.accumulate(sim.last_dt, pressure + viscous)
+        if sim.time >= self._window_start + self.window - 1e-12:
+            vector = self._vector(self.recorder.emit(sim))
+            self.solver.step(vector)
+            vector.destroy()
+            self._window_start += self.window
+            self.windows += 1
+            self.series.append([self.solver.t, *self.tip_probe(self.solver.u)[0]])
+            if self.windows % self.output_every == 0:
+                self._fields()
+            self._move_body(sim)
+        self.structure_time += time.perf_counter() - clock
+
+    def _fields(self) -> None:
+        """Stresses (peaks tracked) and the XDMF fields, every structure.output_every windows."""
+        von_mises, shear, _ = self.model.stress_fields()
+        self.peak_stress[0] = max(self.peak_stress[0], self.model.max_abs(von_mises))
+        self.peak_stress[1] = max(self.peak_stress[1], self.model.max_abs(shear))
+        self.writer.write(self.solver.t)
+
+    def _move_body(self, sim) -> None:
+        """Move the body to the pier's displacement; its velocity and acceleration are the
+        window means (u_{n+1} − u_n)/Δt_c and (v_{n+1} − v_n)/Δt_c. The pier's own nodal v and a
+        carry its high modes (a stiff pier rings at kHz under a noisy load: nodal v of 5 cm/s at
+        a displacement of 5 nm), which no coupling window resolves; the window means are what
+        the interface actually did."""
+        clock = time.perf_counter()
+        d = self.dim
+        u = np.zeros((self.reference.shape[0], 3))
+        u[self.above] = self.motion_map(self.evaluate(self.solver.u))
+        v = (u - self._u_prev) / self.window
+        a = (v - self._v_prev) / self.window
+        self._u_prev, self._v_prev = u, v
+        sim.set_body_motion(self.body_id, self.reference + u[:, :d], v[:, :d], a[:, :d])
+        self.mapping_time += time.perf_counter() - clock
+
+    def checkpoint_extra(self) -> dict[str, np.ndarray]:
+        s = self.solver
+        return {"coupling_elastic_u": s.u.x.array.copy(), "coupling_elastic_v": s.v.x.array.copy(),
+                "coupling_elastic_a": s.a.x.array.copy(),
+                "coupling_elastic_load": s._load.getArray().copy(),
+                "coupling_window": np.array([self._window_start, self.solver.t,
+                                             self.recorder._weight]),
+                "coupling_force_sum": self.recorder._sum.copy(),
+                "coupling_body_u": self._u_prev.copy(), "coupling_body_v": self._v_prev.copy()}
+
+    def restore_extra(self, sim, extra: dict) -> None:
+        s = self.solver
+        for name, function in (("u", s.u), ("v", s.v), ("a", s.a)):
+            function.x.array[:] = extra[f"coupling_elastic_{name}"]
+            function.x.scatter_forward()
+        s._load.setArray(extra["coupling_elastic_load"])
+        self._window_start, s.t, self.recorder._weight = (float(x) for x in
+                                                          extra["coupling_window"])
+        self.recorder._sum[:] = extra["coupling_force_sum"]
+        self._u_prev = np.array(extra["coupling_body_u"])
+        self._v_prev = np.array(extra["coupling_body_v"])
+        members = sim.body_members(self.body_id)
+        self.reference = sim.particles.position[members] - self._u_prev[:, : self.dim]
+
+    def close(self) -> None:
+        self.series.close()
+        self._fields()
+        self.writer.close()
+
+    def metrics(self, out_dir: Path, fluid_time: float) -> dict:
+        data = np.genfromtxt(out_dir / "structure_top_displacement.csv", delimiter=",",
+                             names=True)
+        tips = np.column_stack([np.atleast_1d(data[c]) for c in ("ux", "uy", "uz")])
+        horizontal = np.linalg.norm(tips[:, :2], axis=1)
+        structure = dict(self.build_metrics)
+        structure.update({
+            "analysis": "dynamic (two-way)",
+            "frames": int(tips.shape[0]),
+            "tip_displacement_max_m": float(horizontal.max()),
+            "tip_displacement_rms_m": float(np.sqrt(np.mean(horizontal**2))),
+            "tip_displacement_mean_m": [float(x) for x in tips.mean(axis=0)],
+            "tip_displacement_std_m": [float(x) for x in tips.std(axis=0)],
+            "max_von_mises_Pa": self.peak_stress[0],
+            "max_shear_stress_Pa": self.peak_stress[1],
+            "stress_sampled_every_windows": self.output_every,
+        })
+        return {"structure": structure, "coupling": {
+            "mode": "two-way", "scheme": "explicit", "window_s": self.window,
+            "windows": self.windows, "iterations_mean": 1.0,
+            "max_force_mismatch_rel": self.force_mismatch,
+            "max_moment_mismatch_rel": self.moment_mismatch,
+            "time_s": {"fluid": fluid_time - self.structure_time,
+                       "structure": self.structure_time - self.mapping_time,
+                       "mapping": self.mapping_time}}}

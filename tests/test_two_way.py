@@ -1,0 +1,238 @@
+"""Two-way coupling with a rigid body on springs, and the spring model against its ODE.
+
+The spring model is checked against the exact solutions of m ÿ + c ẏ + k y = F; the coupled
+coarse VIV case checks that the cylinder's particles really move with the spring, that the
+spring is really driven by the fluid's force (the recorded series satisfies Newmark's relations
+with a = (F − c v − k u)/m), and that a stopped and resumed two-way run is bitwise the
+uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from coupling.config import load_case
+from coupling.output import read_checkpoint
+from coupling.two_way import peak_amplitude, spring_parameters
+from structure.rigid import SpringMassDamper, SpringParameters
+from tests.conftest import CASES, assert_same_checkpoint, sphfsi
+
+
+def test_undamped_step_response_keeps_amplitude_and_period():
+    """y(t) = F/k (1 − cos ω t): Newmark average acceleration has no amplitude error and a
+    period error of (ω Δt)²/12 (Hughes 2000, §9.1)."""
+    p = SpringParameters.from_frequency(mass=2.0, natural_frequency=1.5, damping_ratio=0.0)
+    spring = SpringMassDamper(p, free=(False, True, False))
+    force = np.array([0.0, 3.0, 0.0])
+    spring.initialize(force)  # suddenly applied at t = 0: a_0 = F/m
+    omega = 2 * math.pi * 1.5
+    dt = 0.05 / omega
+    steps = int(round(10 * 2 * math.pi / omega / dt))
+    y = np.array([spring.step(force, dt).displacement[1] for _ in range(steps)])
+    static = 3.0 / p.stiffness
+    assert y.max() == pytest.approx(2 * static, rel=1e-3)
+    assert y.min() == pytest.approx(0.0, abs=1e-3 * static)
+    # The phase after ten periods: the discrete frequency is ω (1 − (ωΔt)²/24 + ...).
+    t = dt * np.arange(1, steps + 1)
+    omega_h = 2.0 / dt * math.atan(omega * dt / 2.0)
+    np.testing.assert_allclose(y, static * (1 - np.cos(omega_h * t)), atol=1e-10 * static)
+    assert abs(omega_h / omega - 1.0) < (omega * dt) ** 2 / 12
+
+
+def test_damped_free_decay_gives_the_damping_ratio():
+    p = SpringParameters.from_frequency(mass=1.0, natural_frequency=2.0, damping_ratio=0.05)
+    spring = SpringMassDamper(p, free=(True, False, False))
+    spring.initialize(np.array([p.stiffness * 0.01, 0.0]))  # start at rest, then release
+    dt = 1e-3
+    spring.state.displacement[0] = 0.01
+    spring.state.acceleration[0] = -p.stiffness * 0.01 / p.mass
+    x = np.array([spring.step(np.zeros(3), dt).displacement[0] for _ in range(4000)])
+    peaks = x[1:-1][(x[1:-1] > x[:-2]) & (x[1:-1] >= x[2:])]
+    decrement = np.mean(np.log(peaks[:-1] / peaks[1:]))
+    assert decrement == pytest.approx(2 * math.pi * 0.05 / math.sqrt(1 - 0.05**2), rel=0.01)
+
+
+def test_spring_parameters_of_the_viv_case():
+    case = load_case(CASES / "viv-re100")
+    p, info = spring_parameters(case)
+    assert info["mass_ratio"] == pytest.approx(10.0)
+    assert p.mass == pytest.approx(10.0 * 1000.0 * math.pi * 0.1**2 / 4)
+    assert info["natural_frequency_hz"] == pytest.approx(1.0 / (5.0 * 0.1))  # U/(U* D)
+    case = load_case(CASES / "viv-re100", ["structure.reduced_velocity=8.0"])
+    assert spring_parameters(case)[1]["natural_frequency_hz"] == pytest.approx(1.25)
+
+
+def test_peak_amplitude_of_a_sine():
+    t = np.linspace(0, 10, 5001)
+    assert peak_amplitude(0.3 + 0.02 * np.sin(2 * math.pi * 1.7 * t)) == pytest.approx(
+        0.02, rel=1e-4)
+
+
+COARSE_VIV = ["fluid.dp=0.0125", "geometry.tank_size=[1.2,0.8]", "geometry.water_size=[1.2,0.8]",
+              "bodies.cylinder.center=[0.4,0.4]", "metrics.analysis_window=[0.2,0.4]",
+              "structure.reduced_velocity=4.0"]
+
+
+def run_viv(out, *extra, resume=False):
+    args = ["run", str(CASES / "viv-re100"), "--out", str(out)]
+    args += ["--resume"] if resume else ["--force"]
+    for item in [*COARSE_VIV, *extra]:
+        args += ["--set", item]
+    sphfsi(*args, check=True)
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def viv_coarse(tmp_path_factory):
+    out = tmp_path_factory.mktemp("viv") / "full"
+    return out, run_viv(out, "time.end=0.4")
+
+
+def test_coarse_viv_moves_the_particles_with_the_spring(viv_coarse):
+    out, summary = viv_coarse
+    metrics = summary["metrics"]
+    assert metrics["coupling"]["mode"] == "two-way"
+    assert metrics["coupling"]["windows"] == summary["steps"]
+    for key in ("amplitude_over_d", "frequency_ratio", "reduced_velocity"):
+        assert key in metrics["viv"]
+    assert metrics["viv"]["reduced_velocity"] == pytest.approx(4.0)
+    motion = np.genfromtxt(out / "structure_motion.csv", delimiter=",", names=True)
+    assert np.all(motion["ux"] == 0.0)  # cross-flow only
+    assert 0.0 < np.abs(motion["uy"]).max() < 0.5 * 0.1
+    # The body's particles (rings symmetric about the centre) sit at centre + u_y.
+    state, _, _ = read_checkpoint(out / "checkpoint.h5")
+    body = state["kind"] == 2
+    centre = state["position"][body].mean(axis=0)
+    np.testing.assert_allclose(centre, [0.4, 0.4 + motion["uy"][-1]], atol=1e-12)
+    assert metrics["structure"]["tip_displacement_max_m"] == pytest.approx(
+        np.abs(motion["uy"]).max(), rel=1e-12)
+
+
+def test_coarse_viv_spring_is_driven_by_the_fluid_force(viv_coarse):
+    """Newmark's velocity update with a = (F − k u)/m holds row to row of the series: the
+    structure was stepped with exactly the fluid force that was recorded."""
+    out, _ = viv_coarse
+    case = load_case(CASES / "viv-re100", COARSE_VIV)
+    p, _ = spring_parameters(case)
+    m = np.genfromtxt(out / "structure_motion.csv", delimiter=",", names=True)
+    a = (m["Fy"] - p.stiffness * m["uy"]) / p.mass
+    dt = np.diff(m["t"])
+    residual = np.diff(m["vy"]) - 0.5 * dt * (a[:-1] + a[1:])
+    assert np.abs(residual[1:]).max() < 1e-9 * max(np.abs(m["vy"]).max(), 1e-12)
+    assert np.abs(m["Fy"]).max() > 0.0
+
+
+def test_two_way_resume_is_bitwise(viv_coarse, tmp_path):
+    full, _ = viv_coarse
+    out = tmp_path / "resumed"
+    run_viv(out, "time.end=0.2")
+    run_viv(out, "time.end=0.4", resume=True)
+    assert_same_checkpoint(full / "checkpoint.h5", out / "checkpoint.h5")
+    a, b = ((d / "structure_motion.csv").read_text() for d in (full, out))
+    assert a == b
+
+
+def test_rigid_spring_config_errors(tmp_path):
+    def error(*sets):
+        args = ["check", str(CASES / "viv-re100"), "--no-calibrate"]
+        for s in sets:
+            args += ["--set", s]
+        proc = sphfsi(*args)
+        assert proc.returncode == 2, proc.stdout + proc.stderr
+        return proc.stderr
+
+    assert "structure.mass_ratio" in error("structure.mass_ratio=0.0")
+    assert "structure.reduced_velocity" in error("structure.reduced_velocity=0.0")
+    assert "structure.diameter" in error("structure.diameter=0.2")
+    assert "3D" in error('structure.model="elastic"')
+
+
+# ------------------------------------------------------------ one-way against two-way (3D)
+PIER_COARSE = ["fluid.dp=0.025", "time.end=0.15", "output.snapshots=false",
+               "coupling.interval=0.005", "structure.dt=0.005", "structure.mesh_size=0.05"]
+
+
+def run_pier(case, out, *sets):
+    args = ["run", str(CASES / case), "--out", str(out), "--force"]
+    for item in [*PIER_COARSE, *sets]:
+        args += ["--set", item]
+    sphfsi(*args, check=True)
+    return json.loads((out / "summary.json").read_text())["metrics"]
+
+
+def test_stiff_pier_two_way_matches_one_way_coarse(tmp_path):
+    """A stiff pier barely moves, so feeding its motion back cannot change the flow: the
+    two-way tip history (Newmark every window on the window's mean load) and the one-way one
+    (Newmark over the stored history, the same windows and step) agree within 2 %."""
+    one = run_pier("pier-current-oneway", tmp_path / "one")
+    two = run_pier("pier-current-oneway", tmp_path / "two", "coupling.mode=two-way")
+    assert two["coupling"]["mode"] == "two-way" and one["coupling"]["mode"] == "one-way"
+    assert two["coupling"]["max_force_mismatch_rel"] < 1e-10
+    for key in ("tip_displacement_max_m", "tip_displacement_rms_m"):
+        assert two["structure"][key] == pytest.approx(one["structure"][key], rel=0.02), key
+    a = np.genfromtxt(tmp_path / "one" / "structure_top_displacement.csv", delimiter=",",
+                      names=True)
+    b = np.genfromtxt(tmp_path / "two" / "structure_top_displacement.csv", delimiter=",",
+                      names=True)
+    assert abs(a["t"][-1] - b["t"][-1]) < 0.006
+    assert set(two["coupling"]["time_s"]) == {"fluid", "structure", "mapping"}
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("u_star", [3.0, 4.0, 5.0, 6.0, 7.0, 8.0])
+def test_viv_sweep_production(u_star):
+    """One point of the A/D against U* curve (docs/validation.md); the band is checked across
+    the sweep by test_viv_lockin_band."""
+    from tests.test_validation_flow import VALIDATION_OUT
+
+    out = VALIDATION_OUT / f"viv-re100-ustar-{u_star:g}"
+    args = ["run", str(CASES / "viv-re100"), "--out", str(out), "--force", "--set",
+            f"structure.reduced_velocity={u_star}"]
+    sphfsi(*args, check=True, timeout=4 * 3600)
+    viv = json.loads((out / "summary.json").read_text())["metrics"]["viv"]
+    assert viv["reduced_velocity"] == pytest.approx(u_star)
+
+
+@pytest.mark.validate
+def test_viv_lockin_band():
+    """Prasanth & Mittal 2008 (m* = 10, Re 100, laminar 2D): the peak A/D inside lock-in lies
+    in 0.4–0.65 with f/fN close to 1; at U* = 3 and 8, outside lock-in, A/D < 0.1."""
+    from tests.test_validation_flow import VALIDATION_OUT
+
+    viv = {}
+    for u_star in (3.0, 4.0, 5.0, 6.0, 7.0, 8.0):
+        path = VALIDATION_OUT / f"viv-re100-ustar-{u_star:g}" / "summary.json"
+        if not path.exists():
+            pytest.skip(f"run test_viv_sweep_production first ({path} missing)")
+        viv[u_star] = json.loads(path.read_text())["metrics"]["viv"]
+    peak = max(viv, key=lambda u: viv[u]["amplitude_over_d"])
+    assert 0.4 <= viv[peak]["amplitude_over_d"] <= 0.65
+    assert viv[peak]["frequency_ratio"] == pytest.approx(1.0, abs=0.15)
+    assert viv[3.0]["amplitude_over_d"] < 0.1 and viv[8.0]["amplitude_over_d"] < 0.1
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("case, stiff", [("pier-current-oneway", True), ("pier-lockin", False)])
+def test_pier_one_way_against_two_way_production(case, stiff):
+    """Stiff pier: the two-way tip rms within 2 % of one-way. Flexible pier near lock-in: the
+    motion changes the shedding it responds to (the wake locks onto the pier's frequency and
+    the lift grows with the motion), so the two-way rms must differ from one-way by more than
+    10 %; one-way cannot represent that feedback at all."""
+    from tests.test_validation_flow import VALIDATION_OUT
+
+    runs = {}
+    for mode, suffix in (("one-way", ""), ("two-way", "-twoway")):
+        name = case if mode == "one-way" else case.replace("-oneway", "") + suffix
+        out = VALIDATION_OUT / name
+        sphfsi("run", str(CASES / case), "--out", str(out), "--force", "--set",
+               f"coupling.mode={mode}", check=True, timeout=4 * 3600)
+        runs[mode] = json.loads((out / "summary.json").read_text())["metrics"]["structure"]
+    ratio = runs["two-way"]["tip_displacement_rms_m"] / runs["one-way"]["tip_displacement_rms_m"]
+    if stiff:
+        assert abs(ratio - 1.0) < 0.02
+    else:
+        assert abs(ratio - 1.0) > 0.10
