@@ -318,6 +318,21 @@ class CouplingSection:
         [], "Fluid coordinates of the structure's origin (its base centre); empty: the body's "
         "centre, at the bed (z = 0) in 3D.", unit="m",
     )
+    scheme: str = option(
+        "explicit", "Two-way scheme: `explicit` (staggered, one pass per window) or `implicit` "
+        "(the window repeated, fluid and structure restored from in-memory checkpoints, with "
+        "Aitken relaxation until the interface displacement converges; for low mass ratios, "
+        "where explicit coupling is unstable; rigid-spring only).",
+        choices=("explicit", "implicit"),
+    )
+    max_iterations: int = option(20, "Implicit scheme: iterations per window at most.",
+                                 minimum=1)
+    tolerance: float = option(
+        1e-4, "Implicit scheme: converged when |d_structure − d_guess| < tolerance · "
+        "|d_structure| (with a floor of 1e-9 D).", minimum=0.0, exclusive_minimum=True)
+    relaxation: float = option(0.5, "Implicit scheme: the first relaxation factor (Aitken "
+                               "then adapts it).", minimum=0.0, exclusive_minimum=True,
+                               maximum=1.0)
 
 
 @dataclass(frozen=True)
@@ -607,6 +622,11 @@ def check_coupling(cfg: CaseConfig, structure_table: dict) -> None:
             f"Key 'structure.load.type' has value {load_type!r}; in a coupled case the fluid "
             "gives the load: leave [structure.load] out, or give type = 'none' (its gravity "
             "key still adds self-weight).")
+    if cfg.coupling.scheme == "implicit" and st.model != "rigid-spring":
+        raise ConfigError(
+            f"Key 'coupling.scheme' has value 'implicit' with structure.model = {st.model!r}; "
+            "the implicit scheme is available for 'rigid-spring' (the elastic pier couples "
+            "explicitly in this version).")
     if st.model == "rigid-spring":
         st.check_rigid_spring()
         if cfg.dim != 2:

@@ -189,6 +189,18 @@ class PrescribedMotions:
             self.reference[i] = sim.particles.position[sim.body_members(i)] - d
 
 
+def coupling_hint(cfg: CaseConfig, coupler) -> str:
+    """What an explicit two-way run that went unstable should try (the added-mass
+    instability of staggered coupling grows with m_a/m = Ca/m* and the window)."""
+    if coupler is None or getattr(coupler, "implicit", True) or cfg.structure.model != (
+            "rigid-spring"):
+        return ""
+    ratio = coupler.info.get("mass_ratio", float("nan"))
+    return (f"Also possible with two-way explicit coupling at mass ratio m* = {ratio:.3g} and "
+            f"window coupling.interval = {cfg.coupling.interval:g} s: the added-mass instability "
+            "of staggered coupling; use coupling.scheme = 'implicit' or a shorter window.")
+
+
 def make_coupler(cfg: CaseConfig, sim: Simulation, out_dir: Path, resume_time: float | None):
     """The two-way coupling of a case (None for a fluid-only or one-way case)."""
     if not (cfg.coupled and cfg.coupling.mode == "two-way"):
@@ -286,10 +298,17 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         progress.update(s.time, s.step_count)
 
     try:
-        sim.advance_to(cfg.time.end, on_step)
+        if coupler is not None and getattr(coupler, "implicit", False):
+            coupler.advance_to(sim, cfg.time.end, on_step)
+        else:
+            sim.advance_to(cfg.time.end, on_step)
     except InstabilityError as exc:
         status, reason, diagnostic = "failed", str(exc), exc.diagnostic()
-        log.error("%s", exc)
+        hint = coupling_hint(cfg, coupler)
+        if hint:
+            reason = f"{reason} {hint}"
+            diagnostic["coupling_hint"] = hint
+        log.error("%s", reason)
         log.error("the last checkpoint (if any) is kept in %s", out_dir / CHECKPOINT_NAME)
     except KeyboardInterrupt:
         status, reason = "failed", "interrupted by the user"

@@ -89,6 +89,11 @@ class RigidSpringCoupling:
         self._window_start = sim.time
         self.windows = 0
         self.structure_time = 0.0
+        self.implicit = case.coupling.scheme == "implicit"
+        self.iterations: list[int] = []
+        self.iteration_log = CsvSeries(out_dir / "coupling_iterations.csv",
+                                       ["t", "iterations", "residual_rel", "relaxation"],
+                                       resume_time=resume_time) if self.implicit else None
 
     # -- fluid side ------------------------------------------------------------------------
     def _fluid_force(self) -> np.ndarray:
@@ -113,6 +118,8 @@ class RigidSpringCoupling:
 
     def after_step(self, sim) -> None:
         """Accumulate the force; at the end of a window, step the spring and move the body."""
+        if self.implicit:
+            return  # advance_to drives the windows
         clock = time.perf_counter()
         self._force_sum += sim.last_dt * self._fluid_force()
         self._weight += sim.last_dt
@@ -126,6 +133,100 @@ class RigidSpringCoupling:
             self._record(sim.time)
         self._place_body(sim, sim.time - self._window_start)
         self.structure_time += time.perf_counter() - clock
+
+    # -- implicit scheme ---------------------------------------------------------------------
+    def _trial_path(self, start: SpringState, target: np.ndarray, span: float):
+        """The body's path through the window for a trial end displacement: the Newmark end
+        state that reaches ``target`` (a_{n+1} = 4 (d - u_n - dt v_n)/dt^2 - a_n), joined by
+        the cubic Hermite curve through (u_n, v_n) and (d, v_{n+1})."""
+        a_end = 4.0 * (target - start.displacement - span * start.velocity) / span**2 - (
+            start.acceleration)
+        v_end = start.velocity + 0.5 * span * (start.acceleration + a_end)
+        u0, v0 = start.displacement, start.velocity
+
+        def at(tau: float):
+            x = tau / span
+            h = (2 * x**3 - 3 * x**2 + 1, x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2)
+            dh = (6 * x**2 - 6 * x, 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x)
+            ddh = (12 * x - 6, 6 * x - 4, -12 * x + 6, 6 * x - 2)
+            u = h[0] * u0 + h[1] * span * v0 + h[2] * target + h[3] * span * v_end
+            v = (dh[0] * u0 + dh[1] * span * v0 + dh[2] * target + dh[3] * span * v_end) / span
+            a = (ddh[0] * u0 + ddh[1] * span * v0 + ddh[2] * target
+                 + ddh[3] * span * v_end) / span**2
+            return u, v, a
+        return at
+
+    def _run_window(self, sim, start: SpringState, target: np.ndarray, t_end: float,
+                    on_step) -> tuple[np.ndarray, float]:
+        """Fluid steps to ``t_end`` with the body on the trial path; the mean force and span."""
+        t0 = sim.time
+        path = self._trial_path(start, target, max(t_end - t0, 1e-300))
+        d = self.dim
+        total, weight = np.zeros(3), 0.0
+        while sim.time < t_end - 1e-12 * max(1.0, t_end):
+            sim.step()
+            total += sim.last_dt * self._fluid_force()
+            weight += sim.last_dt
+            u, v, a = path(sim.time - t0)
+            sim.set_body_motion(self.body_id, self.reference + u[:d], v[:d], a[:d])
+            if on_step is not None:
+                on_step(sim)
+        return total / weight, sim.time - t0
+
+    def advance_to(self, sim, t_end: float, on_step) -> None:
+        """The implicit scheme: each window iterated to convergence (k iterations, logged with
+        the final residual in ``coupling_iterations.csv``), then run once more with the
+        converged motion and the outputs on, so that monitors see only the accepted pass: a
+        window costs k + 1 fluid passes."""
+        import copy
+
+        sim.start()
+        cfg = self.case.coupling
+        window = self.window if self.window > 0.0 else sim.time_step()
+        while sim.time < t_end - 1e-12 * max(1.0, t_end):
+            clock = time.perf_counter()
+            window_end = min(sim.time + window, t_end)
+            saved = copy.deepcopy(sim.checkpoint_state())
+            start = self.spring.checkpoint()
+            span = window_end - sim.time
+            guess = start.displacement + span * start.velocity + 0.5 * span**2 * (
+                start.acceleration)
+            omega, previous, residual = cfg.relaxation, None, math.inf
+            iterations = 0
+            fluid_time = 0.0
+            for k in range(1, cfg.max_iterations + 1):
+                iterations = k
+                tick = time.perf_counter()
+                force, span = self._run_window(sim, start, guess, window_end, None)
+                fluid_time += time.perf_counter() - tick
+                sim.restore_state(*copy.deepcopy(saved))
+                self.spring.restore(start)
+                new = self.spring.step(force, span).displacement
+                r = new - guess
+                residual = float(np.linalg.norm(r)) / max(float(np.linalg.norm(new)),
+                                                          1e-9 * self.diameter)
+                if residual < cfg.tolerance:
+                    break
+                if previous is not None:
+                    dr = r - previous
+                    denominator = float(dr @ dr)
+                    if denominator > 0.0:  # Aitken (Kuettler & Wall 2008, eq. 44)
+                        omega = -omega * float(previous @ dr) / denominator
+                guess = guess + omega * r
+                previous = r
+            self.spring.restore(start)
+            tick = time.perf_counter()
+            force, span = self._run_window(sim, start, guess, window_end, on_step)
+            fluid_time += time.perf_counter() - tick
+            self.spring.step(force, span)
+            s = self.spring.state
+            sim.set_body_motion(self.body_id, self.reference + s.displacement[: self.dim],
+                                s.velocity[: self.dim], s.acceleration[: self.dim])
+            self.windows += 1
+            self.iterations.append(iterations)
+            self._record(sim.time)
+            self.iteration_log.append([sim.time, iterations, residual, omega])
+            self.structure_time += time.perf_counter() - clock - fluid_time
 
     def _record(self, t: float) -> None:
         s = self.spring.state
@@ -141,6 +242,11 @@ class RigidSpringCoupling:
                                                    self._force_sum])}
 
     def restore_extra(self, sim, extra: dict) -> None:
+        if self.implicit:
+            raise FileNotFoundError(
+                "--resume of an implicit two-way run is not available (its checkpoints fall "
+                "inside coupling windows); rerun it, or resume with coupling.scheme = "
+                "'explicit'.")
         v = np.asarray(extra["coupling_spring"])
         self.spring.restore(SpringState(float(v[0]), v[1:4].copy(), v[4:7].copy(),
                                         v[7:10].copy(), v[10:13].copy()))
@@ -155,15 +261,18 @@ class RigidSpringCoupling:
 
     def close(self) -> None:
         self.series.close()
+        if self.iteration_log is not None:
+            self.iteration_log.close()
 
     def metrics(self, out_dir: Path, fluid_time: float) -> dict:
         out = response_metrics(self.case, out_dir / MOTION_NAME, self.diameter, self.info)
         out["coupling"] = {
             "mode": "two-way",
-            "scheme": "explicit",
+            "scheme": "implicit" if self.implicit else "explicit",
             "window_s": self.window,
             "windows": self.windows,
-            "iterations_mean": 1.0,
+            "iterations_mean": float(np.mean(self.iterations)) if self.iterations else 1.0,
+            "iterations_max": int(max(self.iterations)) if self.iterations else 1,
             "max_force_mismatch_rel": 0.0,
             "max_moment_mismatch_rel": 0.0,
             "time_s": {"fluid": fluid_time - self.structure_time,

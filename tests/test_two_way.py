@@ -236,3 +236,29 @@ def test_pier_one_way_against_two_way_production(case, stiff):
         assert abs(ratio - 1.0) < 0.02
     else:
         assert abs(ratio - 1.0) > 0.10
+
+
+def test_low_mass_ratio_needs_the_implicit_scheme(tmp_path):
+    """m* = 0.05 (m_a/m = 20) with a 0.01 s window: the explicit scheme goes unstable (the
+    added-mass instability of staggered coupling; measured: the guard stops it at t ≈ 0.14 s)
+    and says so; the implicit scheme with Aitken relaxation converges every window (measured:
+    3 iterations on average) and runs to the end."""
+    sets = ["time.end=0.3", "structure.mass_ratio=0.05", "coupling.interval=0.01",
+            "metrics.analysis_window=[0.1,0.3]"]
+    args = ["run", str(CASES / "viv-re100"), "--force"]
+    for item in [*COARSE_VIV, *sets]:
+        args += ["--set", item]
+    explicit = sphfsi(*args, "--out", str(tmp_path / "explicit"))
+    assert explicit.returncode == 1
+    failed = json.loads((tmp_path / "explicit" / "summary.json").read_text())
+    assert failed["status"] == "failed" and "coupling.scheme = 'implicit'" in failed["reason"]
+    sphfsi(*args, "--out", str(tmp_path / "implicit"), "--set", "coupling.scheme=implicit",
+           check=True)
+    summary = json.loads((tmp_path / "implicit" / "summary.json").read_text())
+    coupling = summary["metrics"]["coupling"]
+    assert summary["status"] == "completed" and coupling["scheme"] == "implicit"
+    assert 1.0 < coupling["iterations_mean"] and coupling["iterations_max"] < 20
+    log = np.genfromtxt(tmp_path / "implicit" / "coupling_iterations.csv", delimiter=",",
+                        names=True)
+    assert np.all(log["residual_rel"] < 1e-4)
+    assert len(log) == coupling["windows"]
