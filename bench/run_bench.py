@@ -185,12 +185,20 @@ def main() -> None:
         proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_structure.py")],
                               capture_output=True, text=True, cwd=REPO)
         structure = {"returncode": proc.returncode, "stdout_tail": proc.stdout[-3000:]}
+    coupling = None
+    if not args.no_structure:
+        proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_coupling.py")],
+                              capture_output=True, text=True, cwd=REPO)
+        path = REPO / "bench" / "out" / "coupling.json"
+        coupling = (json.loads(path.read_text()) if proc.returncode == 0 and path.exists()
+                    else {"returncode": proc.returncode, "stderr_tail": proc.stderr[-3000:]})
     out = {
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
         "timestamp_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "fluid": results,
         "targets": targets,
         "structure": structure,
+        "coupling": coupling,
     }
     from coupling.output import provenance
 

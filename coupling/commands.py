@@ -118,8 +118,8 @@ def print_summary(summary: dict, out_dir: Path) -> None:
             f"{structure['max_von_mises_Pa']:.4g} Pa, peak shear "
             f"{structure['max_shear_stress_Pa']:.4g} Pa; load mapping mismatch "
             f"{coupling.get('max_force_mismatch_rel', float('nan')):.2g} (force)")
-        lines.append("  plots: forces_*.png, structure_top_displacement.png, "
-                     "structure_stress.png; ParaView: particles.xdmf, structure.xdmf")
+        plots = sorted(p.name for p in out_dir.glob("*.png"))
+        lines.append(f"  plots: {', '.join(plots)}; ParaView: particles.xdmf, structure.xdmf")
     lines.append(f"  outputs: {out_dir} (summary.json; open particles.xdmf in ParaView)")
     print("\n".join(lines))
 

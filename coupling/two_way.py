@@ -403,10 +403,17 @@ class ElasticCoupling:
                                           case.structure_origin)
         lateral = [self.model.facet_set(g).gather() for g in ("wetted_surface", "dry_surface")
                    if self.model.domain.has_group(g)]
-        # Centroids of curved facets, pulled just inside so that the mesh contains them.
-        points = np.concatenate([f.centroids - 1e-3 * body.diameter * f.normals
-                                 for f in lateral])
-        self.evaluate = self.model.point_locator(points)
+        # Facet centroids, pulled inside along the normal so that the (curved, P2) mesh surely
+        # contains them; a linear interpolation from them is still exact for rigid motions.
+        for pull in (0.02, 0.05, 0.1):
+            points = np.concatenate([f.centroids - pull * body.diameter * f.normals
+                                     for f in lateral])
+            try:
+                self.evaluate = self.model.point_locator(points)
+                break
+            except ValueError:
+                if pull == 0.1:
+                    raise
         members = sim.body_members(self.body_id)
         self.reference = sim.particles.position[members].copy()
         local = pad3(self.reference) - np.asarray(case.structure_origin)
@@ -526,6 +533,12 @@ class ElasticCoupling:
                              names=True)
         tips = np.column_stack([np.atleast_1d(data[c]) for c in ("ux", "uy", "uz")])
         horizontal = np.linalg.norm(tips[:, :2], axis=1)
+        from coupling.structure_stage import _plot
+
+        t = np.atleast_1d(data["t"])
+        _plot(out_dir / "structure_top_displacement.png",
+              {"ux (in-line)": (t, tips[:, 0], "-"), "uy (cross-flow)": (t, tips[:, 1], "-")},
+              "t [s]", "tip displacement [m]", f"{self.case.case.name}: pier top (two-way)")
         structure = dict(self.build_metrics)
         structure.update({
             "analysis": "dynamic (two-way)",
