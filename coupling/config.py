@@ -311,7 +311,8 @@ class CouplingSection:
     body: str = option("", "The [bodies.<name>] that is the structure; empty: the first body.")
     interval: float = option(
         0.0, "Storage interval of the interface history (one-way; each frame is the mean load "
-        "over its interval) and the coupling window (two-way); 0: output.series_interval.",
+        "over its interval) and the coupling window (two-way). 0: output.series_interval, "
+        "except for a two-way rigid-spring, where 0 makes every fluid step a window.",
         unit="s", minimum=0.0,
     )
     origin: tuple[float, ...] = option(

@@ -109,14 +109,24 @@ def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path
     lines += ["### Speed against accuracy, Re = 100", "",
               "Errors against the centre of the published band (Cd 1.355, St 0.1675). This is "
               "the trade a user makes: particles, steps and wall time on the 2-core machine.",
-              "", "| D/dp | integrator | particles | steps | wall time | mean Cd | Cd error | "
-              "St | St error | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "A spectral-peak quality below about 20 means no clear shedding (the St of that "
+              "row is noise).", "",
+              "| D/dp | integrator | particles | steps | wall time | mean Cd | Cd error | "
+              "St | St error | peak quality | commit |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     found = False
-    for path in sorted(runs.glob("cylinder-re100-d-over-dp-*")):
-        s = load(path.name)
+    # The production run (cylinder-re100: D/20, Verlet) is the study's D/20 Verlet point.
+    names = sorted(p.name for p in runs.glob("cylinder-re100-d-over-dp-*"))
+    if (runs / "cylinder-re100" / "summary.json").exists() and not (
+            runs / "cylinder-re100-d-over-dp-20-verlet").exists():
+        names.append("cylinder-re100")
+    for name in names:
+        s = load(name)
         if s is None:
             continue
         found = True
+        if s.get("status") != "completed":
+            continue
         b = s["metrics"]["bodies"]["cylinder"]
         cd_err = (b["cd_mean"] - RE100_REFERENCE["cd_mean"]) / RE100_REFERENCE["cd_mean"]
         st_err = (b["strouhal"] - RE100_REFERENCE["strouhal"]) / RE100_REFERENCE["strouhal"]
@@ -124,7 +134,7 @@ def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path
             f"| {_dp_per_d(s):.0f} | {s['config']['time']['integrator']} | "
             f"{s['particles']['total']} | {s['steps']} | {s['wall_time_s']:.0f} s | "
             f"{b['cd_mean']:.3f} | {pct(cd_err)} | {_num(b['strouhal'])} | {pct(st_err)} | "
-            f"{rev(s)} |")
+            f"{b['spectrum_peak_quality']:.0f} | {rev(s)} |")
     if not found:
         lines.append(missing("cylinder-re100-d-over-dp-*"))
     lines.append("")

@@ -215,6 +215,8 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
     """Run the fluid case into ``out_dir``; returns the summary (also written as JSON)."""
     wall_start = time.perf_counter()
     sim = build_simulation(cfg)
+    # At the start: the code a run uses is what it imported, whatever changes while it runs.
+    run_provenance = provenance(numba.get_num_threads())
     resume_time = None
     extra = None
     if resume:
@@ -353,7 +355,7 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         "neighbour_interactions": sim.interactions,
         "metrics": metrics,
         "config": cfg.to_dict(),
-        "provenance": provenance(numba.get_num_threads()),
+        "provenance": run_provenance,
     }
     if reason is not None:
         summary["reason"] = reason

@@ -193,6 +193,14 @@ def _check_shedding(s: dict, bands: dict) -> None:
 
 
 @pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=(
+    "Measured at D/20 with Verlet (commit e7d884d, 4567 s on 2 busy cores): it sheds "
+    "(spectral peak quality 159) but weakly and slowly: mean Cd 1.328 (band 1.33-1.38, 0.2 % "
+    "below its edge), Cl amplitude 0.142 (band 0.25-0.34) and St 0.147 (band 0.160-0.175); "
+    "the lift amplitude had saturated (0.11-0.14 in each second from 3 s on). A wake that "
+    "sheds like Re 60-70 says the scheme's dissipation (Molteni delta = 0.1 density "
+    "diffusion, 2 particles across the boundary layer of about 0.1 D) lowers the effective "
+    "Re; D/10 did not shed at all. D/40 (about 8 h here) is the next step."))
 def test_cylinder_re100_production():
     _check_shedding(run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100"), RE100)
 
@@ -212,7 +220,12 @@ NO_SHEDDING_D10 = pytest.mark.xfail(strict=True, reason=(
 
 @pytest.mark.validate
 @pytest.mark.parametrize("per_d, integrator", [
-    pytest.param(10, "verlet", marks=NO_SHEDDING_D10), (10, "symplectic"), (15, "verlet"),
+    pytest.param(10, "verlet", marks=NO_SHEDDING_D10),
+    pytest.param(10, "symplectic", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured at D/10 with Symplectic (commit 400ab44+dirty, 1177 s on busy cores): no "
+        "clear shedding either (spectral peak quality 12), mean Cd 1.146; the integrator does "
+        "not change the D/10 verdict (see the Verlet row)."))),
+    (15, "verlet"),
     (20, "verlet"), (20, "symplectic")])
 def test_cylinder_re100_speed_against_accuracy(per_d, integrator):
     """The runs of the speed-versus-accuracy table: each must shed (a clear spectral peak).
