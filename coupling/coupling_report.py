@@ -28,8 +28,11 @@ def added_mass_section(lines, load, missing, rev) -> None:
     b = s["metrics"]["bodies"]["cylinder"]
     per_d = 0.1 / s["config"]["fluid"]["dp"]
     ca = b["added_mass_coefficient"]
+    wall = f"{s['wall_time_s']:.0f} s"
+    if s.get("steps_this_run", s["steps"]) < s["steps"]:
+        wall += f" (resumed: the last {s['steps_this_run']} of {s['steps']} steps)"
     lines += [f"| oscillating-cylinder | {per_d:.0f} | {ca:.3f} | {100 * (ca - 1):+.1f} % | "
-              f"{b['damping_coefficient']:.3f} | {s['wall_time_s']:.0f} s | {rev(s)} |", ""]
+              f"{b['damping_coefficient']:.3f} | {wall} | {rev(s)} |", ""]
 
 
 def viv_section(lines, load, missing, rev, images: Path) -> None:
