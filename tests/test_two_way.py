@@ -207,7 +207,12 @@ def test_viv_lockin_band():
     for u_star in (3.0, 4.0, 5.0, 6.0, 7.0, 8.0):
         path = VALIDATION_OUT / f"viv-re100-ustar-{u_star:g}" / "summary.json"
         if not path.exists():
-            pytest.skip(f"run test_viv_sweep_production first ({path} missing)")
+            pytest.skip(
+                f"nothing measured yet: {path} is missing (run test_viv_sweep_production "
+                "first, about 1.5-2 h per U* here). Target: peak A/D 0.4-0.65 with f/fN "
+                "within 0.15 of 1, A/D < 0.1 at U* = 3 and 8. Suspected outcome: short of "
+                "the band, since the fixed cylinder at D/20 sheds like Re 60-70 (St 0.147, "
+                "Cl 0.142 at Re 100).")
         viv[u_star] = json.loads(path.read_text())["metrics"]["viv"]
     peak = max(viv, key=lambda u: viv[u]["amplitude_over_d"])
     assert 0.4 <= viv[peak]["amplitude_over_d"] <= 0.65
