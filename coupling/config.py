@@ -255,17 +255,29 @@ class FlowSection:
     )
 
 
-BODY_SHAPES = ("cylinder",)
+BODY_SHAPES = ("cylinder", "cylinder-bar")
 
 
 @dataclass(frozen=True)
 class BodySection:
-    shape: str = option("cylinder", "Body shape: a circular cylinder (vertical in 3D).",
-                        choices=BODY_SHAPES)
+    shape: str = option(
+        "cylinder", "Body shape: `cylinder`, a circular cylinder (vertical in 3D); "
+        "`cylinder-bar` (2D), the cylinder with a rectangular bar behind it (+x) on its "
+        "centre line, as in Turek & Hron (2006).", choices=BODY_SHAPES)
     center: tuple[float, ...] = option(
         [0.5, 0.5], "Centre: [x, y] (2D) or the axis position [x, y] (3D).", unit="m"
     )
     diameter: float = option(0.1, "Diameter D.", unit="m", minimum=0.0, exclusive_minimum=True)
+    bar_length: float = option(
+        0.0, "cylinder-bar: length of the bar, from the cylinder's downstream point x = cx + D/2 "
+        "to its tip (at cx + D/2 + bar_length); must be > 0 for that shape.", unit="m",
+        minimum=0.0,
+    )
+    bar_thickness: float = option(
+        0.0, "cylinder-bar: thickness t of the bar, centred on y = cy; 0 < t < D, and "
+        "t ≥ 1.5·fluid.dp so that it has at least two rows of particles.", unit="m",
+        minimum=0.0,
+    )
     layers: int = option(0, "Rings of body particles; 0 fills the kernel support.", minimum=0,
                          maximum=20)
     slip: str = option("no_slip", "Velocity the viscous term sees at the body surface.",
@@ -331,9 +343,12 @@ class CouplingSection:
     tolerance: float = option(
         1e-4, "Implicit scheme: converged when |d_structure − d_guess| < tolerance · "
         "|d_structure| (with a floor of 1e-9 D).", minimum=0.0, exclusive_minimum=True)
-    relaxation: float = option(0.5, "Implicit scheme: the first relaxation factor (Aitken "
-                               "then adapts it).", minimum=0.0, exclusive_minimum=True,
-                               maximum=1.0)
+    relaxation: float = option(
+        0.5, "Implicit scheme: the first relaxation factor (Aitken then adapts it). Two-way "
+        "elastic with structure.analysis = 'static' (quasi-static, for steady benchmarks): the "
+        "fixed fraction ω of each window's static correction, u += ω (K⁻¹F − u); the "
+        "relaxation time is coupling.interval / ω.", minimum=0.0, exclusive_minimum=True,
+        maximum=1.0)
 
 
 @dataclass(frozen=True)
@@ -467,12 +482,23 @@ class CaseConfig:
         return self.coupling.interval or self.series_interval
 
     @property
+    def interface_axis(self) -> tuple[float, float, float] | None:
+        """The side of the structure's origin whose particles load it (see
+        :class:`coupling.recorder.InterfaceRecorder`): the elastic member's axis, +z for any 3D
+        body (nothing below the bed), None (every particle) for a 2D rigid body."""
+        if self.structure is not None and self.structure.model == "elastic":
+            return self.structure.axis
+        return (0.0, 0.0, 1.0) if self.dim == 3 else None
+
+    @property
     def structure_origin(self) -> tuple[float, float, float]:
         """Fluid coordinates of the structure's base centre."""
         if self.coupling.origin:
             origin = list(self.coupling.origin) + [0.0] * (3 - len(self.coupling.origin))
             return tuple(float(v) for v in origin)
         _, _, body = self.coupled_body
+        if body.shape == "cylinder-bar":
+            return (bar_root_x(body), float(body.center[1]), 0.0)
         return (float(body.center[0]), float(body.center[1]), 0.0)
 
     @property
@@ -637,7 +663,9 @@ def check_coupling(cfg: CaseConfig, structure_table: dict) -> None:
         if st.reduced_velocity > 0.0 and cfg.inflow_speed <= 0.0:
             raise ConfigError("Key 'structure.reduced_velocity' needs an inflow speed (flow."
                               "velocity or flow.reynolds) to set f_N = U / (U* D).")
-    if st.model == "elastic":
+    if st.model == "elastic" and st.geometry == "bar":
+        _check_bar_coupling(cfg, name, body)
+    elif st.model == "elastic":
         if cfg.dim != 3:
             raise ConfigError(
                 "Key 'structure.model' has value 'elastic' in a 2D fluid case; the dolfinx "
@@ -649,6 +677,34 @@ def check_coupling(cfg: CaseConfig, structure_table: dict) -> None:
                 f"Key 'structure.still_water_level' has value {st.still_water_level}; it must "
                 f"be the fluid's water level, {level:g} m (geometry.water_origin + water_size), "
                 "so that the wetted surface is where the fluid loads it.")
+
+
+def bar_root_x(body: BodySection) -> float:
+    """x where the bar of a `cylinder-bar` body leaves its cylinder: cx + sqrt(R² − (t/2)²)."""
+    radius = 0.5 * body.diameter
+    return float(body.center[0] + math.sqrt(radius**2 - (0.5 * body.bar_thickness) ** 2))
+
+
+def _check_bar_coupling(cfg: CaseConfig, name: str, body: BodySection) -> None:
+    """The elastic bar is the flag of a 2D `cylinder-bar` body, of the same size."""
+    st = cfg.structure
+    if cfg.dim != 2 or body.shape != "cylinder-bar":
+        raise ConfigError(
+            f"Key 'structure.geometry' has value 'bar'; it couples to a 2D body of shape "
+            f"'cylinder-bar', but bodies.{name}.shape = {body.shape!r} in a {cfg.dim}D case.")
+    free = 0.5 * body.diameter + body.bar_length - (bar_root_x(body) - body.center[0])
+    if abs(st.length - free) > 1e-6 * free:
+        raise ConfigError(
+            f"Key 'structure.length' has value {st.length}; it must be the bar's free length "
+            f"from where it leaves the cylinder to its tip, {free:.6f} m (bodies.{name}: "
+            "R + bar_length - sqrt(R^2 - (bar_thickness/2)^2)).")
+    if abs(st.thickness - body.bar_thickness) > 1e-9:
+        raise ConfigError(
+            f"Key 'structure.thickness' has value {st.thickness}; it must equal "
+            f"bodies.{name}.bar_thickness = {body.bar_thickness}.")
+    if cfg.coupling.scheme == "implicit":
+        raise ConfigError("Key 'coupling.scheme' has value 'implicit'; the bar couples "
+                          "explicitly in this version.")
 
 
 def check_flow(cfg: CaseConfig) -> None:
@@ -729,6 +785,14 @@ def check_flow(cfg: CaseConfig) -> None:
                 f"Key 'bodies.{name}.diameter' has value {body.diameter}; it must be at least "
                 f"2·fluid.dp = {2 * dp:g} m to be resolved at all."
             )
+        if body.shape == "cylinder-bar":
+            _check_cylinder_bar(cfg, name, body)
+        elif body.bar_length > 0.0 or body.bar_thickness > 0.0:
+            raise ConfigError(
+                f"Keys 'bodies.{name}.bar_length' and 'bar_thickness' (values "
+                f"{body.bar_length}, {body.bar_thickness}) describe the bar of shape "
+                f"'cylinder-bar', but bodies.{name}.shape = {body.shape!r}: set shape = "
+                "'cylinder-bar', or leave them out.")
         if body.motion != "none" and len(body.motion_amplitude) != 2:
             raise ConfigError(
                 f"Key 'bodies.{name}.motion_amplitude' has value {list(body.motion_amplitude)}; "
@@ -742,6 +806,36 @@ def check_flow(cfg: CaseConfig) -> None:
                 f"Key 'bodies.{name}.moment_point' has value {list(body.moment_point)}; it must "
                 f"have {cfg.dim} entries or be empty."
             )
+
+
+def _check_cylinder_bar(cfg: CaseConfig, name: str, body: BodySection) -> None:
+    """A `cylinder-bar` body: 2D, a bar of positive length, thinner than the cylinder and
+    thick enough for two particle rows, whose tip lies in the domain."""
+    if cfg.dim != 2:
+        raise ConfigError(
+            f"Key 'bodies.{name}.shape' has value 'cylinder-bar' in a {cfg.dim}D case; that "
+            "shape is available in 2D only: use shape = 'cylinder', or a 2D case.")
+    if not body.bar_length > 0.0:
+        raise ConfigError(
+            f"Key 'bodies.{name}.bar_length' has value {body.bar_length}; shape "
+            "'cylinder-bar' needs a bar: it must be greater than 0 m.")
+    dp = cfg.fluid.dp
+    if not 0.0 < body.bar_thickness < body.diameter:
+        raise ConfigError(
+            f"Key 'bodies.{name}.bar_thickness' has value {body.bar_thickness}; shape "
+            f"'cylinder-bar' needs 0 < bar_thickness < diameter = {body.diameter} m.")
+    if round(body.bar_thickness / dp) < 2:
+        raise ConfigError(
+            f"Key 'bodies.{name}.bar_thickness' has value {body.bar_thickness}; it must be at "
+            f"least 1.5·fluid.dp = {1.5 * dp:g} m, so that the bar has two rows of particles "
+            "(one row cannot carry both faces).")
+    tip = body.center[0] + 0.5 * body.diameter + body.bar_length
+    size = cfg.geometry.tank_size[0]
+    if tip > size and cfg.axes[0] != "periodic":
+        raise ConfigError(
+            f"Key 'bodies.{name}.bar_length' has value {body.bar_length}; the bar's tip, at "
+            f"x = {tip:g} m, lies outside the domain (geometry.tank_size = "
+            f"{list(cfg.geometry.tank_size)}).")
 
 
 def check_geometry(cfg: CaseConfig) -> None:

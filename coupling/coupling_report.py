@@ -14,6 +14,17 @@ PIER_RUNS = [("pier-current-oneway", "stiff", "one-way"),
              ("pier-lockin-twoway", "flexible", "two-way")]
 
 
+def loaded_runs(lines: list[str], load, missing, names):
+    """(name, summary) of each run in ``names`` that has a summary; a "missing" line for the
+    others, in order."""
+    for name in names:
+        s = load(name)
+        if s is None:
+            lines.append(missing(name))
+            continue
+        yield name, s
+
+
 def added_mass_section(lines, load, missing, rev) -> None:
     lines += ["## Added mass of a cylinder oscillating in still water (2D)", "",
               "Prescribed x = A sin(2πt/T) after a one-period ramp, KC = 0.63, β = D²/(νT) = "
@@ -83,11 +94,9 @@ def pier_section(lines, load, missing, rev) -> None:
               "2 % of one-way; the flexible one differs measurably.", "",
               "| run | pier | mode | tip max (m) | tip rms (m) | force mismatch | fluid s | "
               "structure s | mapping s | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for name, pier, mode in PIER_RUNS:
-        s = load(name)
-        if s is None:
-            lines.append(missing(name))
-            continue
+    kinds = {name: (pier, mode) for name, pier, mode in PIER_RUNS}
+    for name, s in loaded_runs(lines, load, missing, kinds):
+        pier, mode = kinds[name]
         st, c = s["metrics"]["structure"], s["metrics"]["coupling"]
         t = c["time_s"]
         lines.append(
@@ -97,7 +106,51 @@ def pier_section(lines, load, missing, rev) -> None:
     lines.append("")
 
 
+#: Turek & Hron (2006) FSI1 (../shared/references/README.md §5): tip point A displacement (m)
+#: and the force on cylinder + bar (N/m); target: each within 10 %.
+FSI1_REFERENCE = {"ux": 2.27e-5, "uy": 8.209e-4, "drag": 14.295, "lift": 0.7638}
+FSI1_TOLERANCE = 0.10
+FSI1_RUNS = [("turek-hron-fsi1", "two-way"), ("turek-hron-fsi1-oneway", "one-way")]
+
+
+def fsi1_values(summary: dict) -> dict:
+    """uy, ux (window means at the tip) and drag, lift (window means on the whole body)."""
+    tip = summary["metrics"]["structure"]["tip_displacement_window_mean_m"]
+    body = next(iter(summary["metrics"]["bodies"].values()))
+    return {"ux": tip[0], "uy": tip[1], "drag": body["fx_mean_n"], "lift": body["fy_mean_n"]}
+
+
+def fsi_section(lines, load, missing, rev) -> None:
+    lines += ["## Turek–Hron FSI1 (2D, Re 20, elastic flag)", "",
+              "`cases/turek-hron-fsi1`: two-way, explicit, the bar integrated in time every "
+              "0.5 ms window with mass-proportional damping (which leaves the static "
+              "equilibrium, the steady coupled state, where it is); means over the analysis "
+              "window. Reference (Turek & Hron 2006): tip uy 0.8209 mm, ux 0.0227 mm, drag "
+              "14.295 N/m, lift 0.7638 N/m; target: uy, drag and lift within 10 %. The one-way "
+              "run (`--set coupling.mode=one-way`) keeps the bar rigid in the flow, the set-up "
+              "of their CFD1 test, for which Turek & Hron give a lift of 1.119 N/m (not in "
+              "../shared/references): the bar's small deflection lowers the lift by a third, "
+              "which is why FSI1 needs the two-way coupling.", "",
+              "| run | mode | D/dp | tip uy (mm) | tip ux (mm) | drag (N/m) | lift (N/m) | "
+              "wall time | commit |", "|---|---|---|---|---|---|---|---|---|"]
+    ref = FSI1_REFERENCE
+
+    def cell(value, key, scale=1.0):
+        return f"{value * scale:.4g} ({100 * (value - ref[key]) / ref[key]:+.1f} %)"
+
+    modes = dict(FSI1_RUNS)
+    for name, s in loaded_runs(lines, load, missing, modes):
+        mode = modes[name]
+        v = fsi1_values(s)
+        per_d = s["config"]["bodies"]["flag"]["diameter"] / s["config"]["fluid"]["dp"]
+        lines.append(f"| {name} | {mode} | {per_d:.0f} | {cell(v['uy'], 'uy', 1e3)} | "
+                     f"{cell(v['ux'], 'ux', 1e3)} | {cell(v['drag'], 'drag')} | "
+                     f"{cell(v['lift'], 'lift')} | {s['wall_time_s']:.0f} s | {rev(s)} |")
+    lines.append("")
+
+
 def coupling_sections(lines, load, missing, rev, images: Path) -> None:
     added_mass_section(lines, load, missing, rev)
     viv_section(lines, load, missing, rev, images)
     pier_section(lines, load, missing, rev)
+    fsi_section(lines, load, missing, rev)

@@ -77,7 +77,8 @@ class FlowMonitor(Monitor):
         self.history = None
         if cfg.coupled and cfg.coupling.mode == "one-way" and cfg.structure.model == "elastic":
             body_id, name, _ = cfg.coupled_body
-            recorder = InterfaceRecorder(sim, body_id, surfaces[body_id], cfg.structure_origin)
+            recorder = InterfaceRecorder(sim, body_id, surfaces[body_id], cfg.structure_origin,
+                                         cfg.interface_axis)
             self.history = HistoryWriter(recorder, out_dir / INTERFACE_NAME, name,
                                          cfg.coupling_interval, resume_time)
         self._reset_accumulators()

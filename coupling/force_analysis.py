@@ -222,7 +222,8 @@ def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: 
     * ``shedding_frequency_hz``, ``spectrum_peak_quality``: :func:`dominant_frequency` of C_L
       (lift oscillates at the shedding frequency, drag at twice it);
     * ``strouhal``: St = f D / U (:func:`strouhal_number`);
-    * ``fx_mean_n``: mean F_x; ``fy_amplitude_n``: (max F_y − min F_y)/2, in the force's units;
+    * ``fx_mean_n``, ``fy_mean_n``: mean F_x and F_y (drag and lift); ``fy_amplitude_n``:
+      (max F_y − min F_y)/2, in the force's units;
     * ``analysis_window_s``: [t0, t1].
 
     All values are plain Python floats (nan where the lift is constant), so the dict is
@@ -244,6 +245,7 @@ def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: 
     cl = np.asarray(force_coefficient(fy, rho, speed, area))
     _, cd_in, _, _ = _windowed(t, cd, span)
     _, fx_in, _, _ = _windowed(t, fx, span)
+    _, fy_raw_in, _, _ = _windowed(t, fy, span)
     order = np.argsort(t, kind="stable")
     cutoff = STROUHAL_CUTOFF * speed / diameter
     t_f, cl_f = lowpass(t[order], cl[order], cutoff)
@@ -265,6 +267,7 @@ def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: 
         "spectrum_peak_quality": quality,
         "lowpass_strouhal": STROUHAL_CUTOFF,
         "fx_mean_n": float(np.mean(fx_in)),
+        "fy_mean_n": float(np.mean(fy_raw_in)),
         "fy_amplitude_n": float(0.5 * (np.max(fy_in) - np.min(fy_in))),
         "analysis_window_s": [float(t0), float(t1)],
     }

@@ -26,6 +26,7 @@ import numpy as np
 from mpi4py import MPI
 
 from coupling.config import CaseConfig
+from coupling.force_analysis import analysis_window
 from coupling.interface import InterfaceHistory
 from coupling.mapping import LoadMapping, relative_mismatch
 from coupling.recorder import INTERFACE_NAME
@@ -115,9 +116,18 @@ def structure_from_history(case: CaseConfig, out_dir: pathlib.Path,
 
     tips, reactions, stresses = np.array(tips), np.array(reactions), np.array(stresses)
     horizontal = _horizontal(tips)
+    series = np.asarray(series_t, dtype=float)
+    try:
+        t0, t1 = analysis_window(series, list(case.metrics.analysis_window) or None)
+    except ValueError:  # too few frames in the window: report over all of them
+        t0, t1 = float(series[0]), float(series[-1])
+    inside = (series >= t0) & (series <= t1)
     metrics.update({
         "analysis": analysis,
         "frames": len(times),
+        "tip_displacement_window_mean_m": _vec(tips[inside].mean(axis=0)),
+        "tip_displacement_window_std_m": _vec(tips[inside].std(axis=0)),
+        "analysis_window_s": [float(t0), float(t1)],
         "tip_displacement_max_m": float(horizontal.max()),
         "tip_displacement_rms_m": float(np.sqrt(np.mean(horizontal**2))),
         "tip_displacement_mean_m": _vec(tips.mean(axis=0)),

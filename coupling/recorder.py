@@ -41,9 +41,14 @@ class InterfaceRecorder:
         Its surface particles: ``ident``, ``normal``, ``area`` (from the domain builder).
     origin:
         Fluid coordinates of the structure's origin.
+    axis:
+        The structure's member axis. Only particles on its side of the origin,
+        (x − origin)·axis ≥ 0, load the structure: the pier above the bed, the flag behind its
+        root (the rigid cylinder it is clamped to is not part of the structure). None keeps
+        every particle.
     """
 
-    def __init__(self, sim, body_id: int, surface: dict, origin) -> None:
+    def __init__(self, sim, body_id: int, surface: dict, origin, axis=None) -> None:
         self.body_id = body_id
         self.dim = sim.dim
         self.origin = np.asarray(origin, dtype=float)[:3]
@@ -52,17 +57,20 @@ class InterfaceRecorder:
         members = sim.body_members(body_id)
         index_of = np.empty(int(p.ident.max()) + 1, dtype=np.int64)
         index_of[p.ident] = np.arange(p.count)
-        base = self.origin[2] if self.dim == 3 else -np.inf
         ident = np.asarray(surface["ident"], dtype=np.int64)
-        on_pier = p.position[index_of[ident], self.dim - 1] >= base if self.dim == 3 else (
-            np.ones(ident.shape[0], dtype=bool))
+
+        def on_structure(rows: np.ndarray) -> np.ndarray:
+            if axis is None:
+                return np.ones(rows.shape[0], dtype=bool)
+            return (pad3(p.position[rows]) - self.origin) @ np.asarray(axis, float) >= 0.0
+
+        on_pier = on_structure(index_of[ident])
         self.surface_ident = ident[on_pier]
         surface_rows = index_of[self.surface_ident]
         self.normals = pad3(np.asarray(surface["normal"], dtype=float)[on_pier])
         self.areas = np.asarray(surface["area"], dtype=float)[on_pier]
         self.num_members = members.shape[0]
-        self.keep = (p.position[members, self.dim - 1] >= base
-                     if self.dim == 3 else np.ones(self.num_members, dtype=bool))
+        self.keep = on_structure(members)
         _, self.lump = cKDTree(p.position[surface_rows]).query(p.position[members[self.keep]])
         self._sum = np.zeros((self.surface_ident.shape[0], self.dim))
         self._weight = 0.0

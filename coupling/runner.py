@@ -17,7 +17,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from coupling.config import CaseConfig
+from coupling.config import CaseConfig, ConfigError
 from coupling.monitors import make_monitor
 from coupling.output import (
     SnapshotWriter,
@@ -27,7 +27,12 @@ from coupling.output import (
     write_json,
 )
 from coupling.progress import Progress
-from fluid.bodies import cylinder_rings_2d, ramped_oscillation, vertical_cylinder_3d
+from fluid.bodies import (
+    cylinder_bar_2d,
+    cylinder_rings_2d,
+    ramped_oscillation,
+    vertical_cylinder_3d,
+)
 from fluid.geometry import build_flow_domain, build_tank
 from fluid.open_boundaries import OpenBoundaries
 from fluid.particles import FLUID, SPARE
@@ -72,16 +77,24 @@ def domain_box(cfg: CaseConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def body_particle_sets(cfg: CaseConfig) -> list:
-    """The particle rings of each body of a flow case."""
+    """The boundary particles of each body of a flow case: cylinder rings, and for a
+    `cylinder-bar` body (2D) the rings plus the bar's lattice."""
     dp = cfg.fluid.dp
     layers_default = cfg.wall_layers
     top = cfg.geometry.tank_size[-1] * (1.0 + cfg.geometry.headroom)
     sets = []
-    for _, body in cfg.bodies:
+    for name, body in cfg.bodies:
         layers = body.layers or layers_default
         radius = 0.5 * body.diameter
         layers = min(layers, max(1, int(radius / dp)))
-        if cfg.dim == 2:
+        if body.shape == "cylinder-bar":
+            if cfg.dim != 2:
+                raise ConfigError(
+                    f"Key 'bodies.{name}.shape' has value 'cylinder-bar' in a {cfg.dim}D case; "
+                    "that shape is available in 2D only.")
+            sets.append(cylinder_bar_2d(body.center, radius, dp, layers, body.bar_length,
+                                        body.bar_thickness))
+        elif cfg.dim == 2:
             sets.append(cylinder_rings_2d(body.center, radius, dp, layers))
         else:
             z_levels = -cfg.wall_layers * dp + dp * (0.5 + np.arange(

@@ -21,6 +21,7 @@ LOAD_TYPES = ("uniform_line", "tip_force", "half_surface_pressure", "hydrostatic
               "morison", "none")
 ANALYSES = ("static", "dynamic", "modal", "static+modal")
 MODELS = ("elastic", "rigid-fixed", "rigid-spring")
+GEOMETRIES = ("pier", "bar")
 
 
 @dataclass(frozen=True)
@@ -95,10 +96,17 @@ class StructureConfig:
                        exclusive_minimum=True, maximum=0.5)
     rho: float = option(2500.0, "Density of the structure.", unit="kg/m3", minimum=0.0,
                         exclusive_minimum=True)
+    geometry: str = option(
+        "pier", "Shape of the elastic body: `pier` (a vertical 3D cylinder clamped at its base "
+        "z = 0) or `bar` (a 2D plane-strain bar along +x, clamped at x = 0, `length` by "
+        "`thickness`: the Turek-Hron flag, coupled to a `cylinder-bar` fluid body).",
+        choices=GEOMETRIES)
     diameter: float = option(0.508, "Outer diameter D of the pier.", unit="m", minimum=0.0,
                              exclusive_minimum=True)
-    length: float = option(2.0, "Height L of the pier above its clamped base.", unit="m",
-                           minimum=0.0, exclusive_minimum=True)
+    length: float = option(2.0, "Height L of the pier above its clamped base (bar: its length "
+                           "along x).", unit="m", minimum=0.0, exclusive_minimum=True)
+    thickness: float = option(0.0, "bar: thickness across the bar (y), centred on y = 0.",
+                              unit="m", minimum=0.0)
     wall_thickness: float = option(0.0, "Wall thickness of a hollow pile; 0 = solid.", unit="m",
                                    minimum=0.0)
     fixed_groups: tuple[str, ...] = option(
@@ -196,7 +204,9 @@ class StructureConfig:
             raise ConfigError(f"Key 'structure.nu' has value {self.nu!r}; it must be below 0.5 "
                               "(0.5 is incompressible, which this displacement formulation "
                               "cannot represent).")
-        if self.mesh_size > min(self.length, self.diameter):
+        if self.geometry == "bar":
+            self._check_bar()
+        elif self.mesh_size > min(self.length, self.diameter):
             raise ConfigError(
                 f"Key 'structure.mesh_size' has value {self.mesh_size!r}; it must be at most "
                 f"min(diameter, length) = {min(self.length, self.diameter)} m.")
@@ -207,6 +217,29 @@ class StructureConfig:
         if self.analysis == "dynamic" and self.dt > self.end_time:
             raise ConfigError(f"Key 'structure.dt' has value {self.dt!r}; it must not exceed "
                               f"structure.end_time = {self.end_time} s.")
+
+    def _check_bar(self) -> None:
+        if self.thickness <= 0.0 or self.thickness >= self.length:
+            raise ConfigError(
+                f"Key 'structure.thickness' has value {self.thickness!r}; a bar needs "
+                f"0 < thickness < length = {self.length} m.")
+        if self.mesh_size > self.thickness:
+            raise ConfigError(
+                f"Key 'structure.mesh_size' has value {self.mesh_size!r}; a bar needs at least "
+                f"one element across: at most thickness = {self.thickness} m.")
+        if self.wall_thickness > 0.0 or self.still_water_level > 0.0:
+            raise ConfigError(
+                "Keys 'structure.wall_thickness' and 'structure.still_water_level' describe a "
+                "pier; with structure.geometry = 'bar' leave them at 0.")
+        if self.load.type not in ("none", "uniform_line", "tip_force", "file"):
+            raise ConfigError(
+                f"Key 'structure.load.type' has value {self.load.type!r}; a bar takes 'none', "
+                "'uniform_line', 'tip_force' or 'file'.")
+
+    @property
+    def axis(self) -> tuple[float, float, float]:
+        """The member axis: +z for the pier, +x for the bar."""
+        return (1.0, 0.0, 0.0) if self.geometry == "bar" else (0.0, 0.0, 1.0)
 
     def check_rigid_spring(self) -> None:
         """A rigid-spring model needs a mass and a frequency (or stiffness)."""

@@ -47,8 +47,18 @@ Log = Callable[[str], None]
 
 
 # -- mesh --------------------------------------------------------------------------------------
+def mesh_kind(cfg: StructureConfig) -> str:
+    """The :data:`meshes.GENERATORS` entry of this configuration."""
+    return "bar" if cfg.geometry == "bar" else "cylinder"
+
+
 def mesh_parameters(cfg: StructureConfig) -> dict:
-    """Parameters of :func:`meshes.cylinder.cylinder_msh` for this configuration."""
+    """Parameters of the mesh generator (:func:`meshes.cylinder.cylinder_msh`, or
+    :func:`meshes.box.bar_msh` for the bar, with its tip face wetted)."""
+    if cfg.geometry == "bar":
+        return {"length": cfg.length, "thickness": cfg.thickness, "mesh_size": cfg.mesh_size,
+                "origin": (0.0, -0.5 * cfg.thickness, 0.0), "order": cfg.element_degree,
+                "wet_tip": True}
     return {
         "diameter": cfg.diameter,
         "length": cfg.length,
@@ -67,7 +77,7 @@ def cached_mesh(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm,
     result = None
     if comm.rank == 0:
         try:
-            result = cached_msh(out_dir, "cylinder", **mesh_parameters(cfg))
+            result = cached_msh(out_dir, mesh_kind(cfg), **mesh_parameters(cfg))
         except Exception as error:  # noqa: BLE001 - re-raised on every rank below
             result = error
     result = comm.bcast(result, root=0)
@@ -277,7 +287,7 @@ def build_model(cfg: StructureConfig, out_dir: pathlib.Path, comm: MPI.Comm, log
         domain, Material(cfg.E, cfg.nu, cfg.rho), cfg.element_degree,
         linear_solver=cfg.linear_solver, petsc_options=dict(cfg.petsc_options),
         fixed=cfg.fixed_groups, rayleigh_alpha=cfg.rayleigh_alpha,
-        rayleigh_beta=cfg.rayleigh_beta, axis=(0.0, 0.0, 1.0))
+        rayleigh_beta=cfg.rayleigh_beta, axis=cfg.axis)
     wet = cfg.wetted_length
     added_mass = wet > 0.0 and cfg.added_mass_coefficient > 0.0
     metrics: dict = {

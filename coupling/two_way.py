@@ -30,6 +30,7 @@ import numpy as np
 from coupling.config import CaseConfig
 from coupling.force_analysis import analysis_window, dominant_frequency
 from coupling.output import CsvSeries
+from coupling.schema import ConfigError
 from fluid.forces import BodyForces
 from structure.rigid import SpringMassDamper, SpringParameters, SpringState
 
@@ -364,7 +365,15 @@ def spring_one_way(case: CaseConfig, out_dir: Path) -> dict:
 
 
 class ElasticCoupling:
-    """Explicit two-way coupling of one 3D body with the dolfinx pier (serial structure).
+    """Explicit two-way coupling of one body with the dolfinx model (serial structure): the 3D
+    pier, or the 2D flag of a `cylinder-bar` body (only the bar behind its root deforms; the
+    cylinder it is clamped to stays put).
+
+    With ``structure.analysis = "dynamic"`` each window is one step of the time integrator;
+    with ``"static"`` it is an under-relaxed static solve
+    (:class:`structure.model.QuasiStaticSolver`, ω = ``coupling.relaxation``), which converges
+    to the steady coupled state of a steady benchmark without resolving the structure's
+    transient.
 
     Per window of ``coupling.interval`` (fixed, so the pier's Newmark operator is factorised
     once; a window closes at the first fluid step past its end and the next one starts where it
@@ -400,7 +409,7 @@ class ElasticCoupling:
         self.mapping = LoadMapping(facets.centroids, facets.areas,
                                    moment_origin=self.model.base_centre)
         self.recorder = InterfaceRecorder(sim, self.body_id, sim.body_surfaces[self.body_id],
-                                          case.structure_origin)
+                                          case.structure_origin, case.interface_axis)
         lateral = [self.model.facet_set(g).gather() for g in ("wetted_surface", "dry_surface")
                    if self.model.domain.has_group(g)]
         # Facet centroids, pulled inside along the normal so that the (curved, P2) mesh surely
@@ -417,12 +426,16 @@ class ElasticCoupling:
         members = sim.body_members(self.body_id)
         self.reference = sim.particles.position[members].copy()
         local = pad3(self.reference) - np.asarray(case.structure_origin)
-        self.above = local[:, 2] >= 0.0
+        self.above = local @ np.asarray(st.axis) >= 0.0
         self.motion_map = MotionMapping(points, local[self.above])
         self._u_prev = np.zeros((self.reference.shape[0], 3))
         self._v_prev = np.zeros_like(self._u_prev)
         self.forces = BodyForces(sim, [np.zeros(self.dim)] * len(case.bodies))
-        self.solver = self.model.dynamic(self.window, st.time_integrator, st.rho_infinity)
+        self.quasi_static = st.analysis == "static"
+        if self.quasi_static:
+            self.solver = self.model.quasi_static(self.window, case.coupling.relaxation)
+        else:
+            self.solver = self.model.dynamic(self.window, st.time_integrator, st.rho_infinity)
         self.self_weight = self.model.gravity_load(st.load.gravity)
         self.tip_probe = _tip_probe(self.model, st)
         self.series = CsvSeries(out_dir / "structure_top_displacement.csv",
@@ -464,6 +477,11 @@ class ElasticCoupling:
         clock = time.perf_counter()
         _, pressure, viscous = self.forces.particle_forces(self.body_id)
         self.recorder.accumulate(sim.last_dt, pressure + viscous)
+        if sim.time > self._window_start + 2.0 * self.window + 1e-12:
+            raise ConfigError(
+                f"Key 'coupling.interval' has value {self.window}; the fluid step "
+                f"{sim.last_dt:.3g} s is longer, so the structure's clock would fall behind "
+                "the fluid's: give an interval of at least one fluid step.")
         if sim.time >= self._window_start + self.window - 1e-12:
             vector = self._vector(self.recorder.emit(sim))
             self.solver.step(vector)
@@ -493,8 +511,14 @@ class ElasticCoupling:
         d = self.dim
         u = np.zeros((self.reference.shape[0], 3))
         u[self.above] = self.motion_map(self.evaluate(self.solver.u))
-        v = (u - self._u_prev) / self.window
-        a = (v - self._v_prev) / self.window
+        if self.quasi_static:
+            # The relaxation path is not a motion: at the fixed point v = a = 0. Fed as a wall
+            # velocity, Δu/Δt would load the weakly compressible fluid with about ρ c0 v.
+            v = np.zeros_like(u)
+            a = np.zeros_like(u)
+        else:
+            v = (u - self._u_prev) / self.window
+            a = (v - self._v_prev) / self.window
         self._u_prev, self._v_prev = u, v
         sim.set_body_motion(self.body_id, self.reference + u[:, :d], v[:, :d], a[:, :d])
         self.mapping_time += time.perf_counter() - clock
@@ -540,9 +564,20 @@ class ElasticCoupling:
               {"ux (in-line)": (t, tips[:, 0], "-"), "uy (cross-flow)": (t, tips[:, 1], "-")},
               "t [s]", "tip displacement [m]", f"{self.case.case.name}: pier top (two-way)")
         structure = dict(self.build_metrics)
+        try:
+            t0, t1 = analysis_window(t, list(self.case.metrics.analysis_window) or None)
+        except ValueError:  # a run stopped before its window: report over what there is
+            t0, t1 = float(t[0]), float(t[-1])
+        inside = (t >= t0) & (t <= t1)
         structure.update({
-            "analysis": "dynamic (two-way)",
+            "analysis": ("quasi-static" if self.quasi_static else "dynamic") + " (two-way)",
+            "relaxation": self.case.coupling.relaxation if self.quasi_static else None,
             "frames": int(tips.shape[0]),
+            "tip_displacement_window_mean_m": [float(x) for x in tips[inside].mean(axis=0)],
+            "tip_displacement_final_m": [float(x) for x in tips[-1]],
+            "last_update_rel": self.solver.last_update_rel if self.quasi_static else None,
+            "tip_displacement_window_std_m": [float(x) for x in tips[inside].std(axis=0)],
+            "analysis_window_s": [float(t0), float(t1)],
             "tip_displacement_max_m": float(horizontal.max()),
             "tip_displacement_rms_m": float(np.sqrt(np.mean(horizontal**2))),
             "tip_displacement_mean_m": [float(x) for x in tips.mean(axis=0)],

@@ -1,4 +1,5 @@
-"""Rigid bodies made of boundary particles: circular cylinders in 2D and vertical ones in 3D.
+"""Rigid bodies made of boundary particles: circular cylinders in 2D and vertical ones in 3D,
+and in 2D a cylinder with a bar behind it (:func:`cylinder_bar_2d`).
 
 The fluid occupies r > R outside a cylinder of radius R. As with the tank walls in
 :mod:`fluid.geometry`, the body's particles sit *inside* the body, in rings at
@@ -16,7 +17,8 @@ Numpy only: these arrays are built once, at set-up, and handed to the Numba solv
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -31,8 +33,13 @@ class BodyParticles:
     area:     (N,) surface measure carried by each particle: length (2D) or area (3D) of the
               surface r = R it stands for on the outermost ring, 0 on the inner rings, so that
               Σ area is the body's surface and Σ p·n·area approximates the pressure force.
-    surface:  (N,) True on the outermost ring.
-    layer:    (N,) ring index k, 0 on the outermost ring.
+    surface:  (N,) True where the particle carries part of the surface (area > 0): the
+              outermost ring of a cylinder.
+    layer:    (N,) ring index k, 0 on the outermost ring (for a bar, rows from its surface).
+    inside:   optional callable ``inside(points, clearance) -> mask`` of the points (N, dim)
+              that lie inside the body's region grown by ``clearance`` (m); set for shapes
+              that are not circular (:func:`cylinder_bar_2d`). None: the region is the disc
+              (2D) or vertical cylinder (3D) that the outermost particles describe.
     """
 
     position: np.ndarray
@@ -40,6 +47,8 @@ class BodyParticles:
     area: np.ndarray
     surface: np.ndarray
     layer: np.ndarray
+    inside: Callable[[np.ndarray, float], np.ndarray] | None = field(
+        default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -147,6 +156,163 @@ def inside_cylinder(points: ArrayLike, center: ArrayLike, radius: float,
     center = np.asarray(center, dtype=float).ravel()[:2]
     distance = np.hypot(points[:, 0] - center[0], points[:, 1] - center[1])
     return distance < radius + clearance
+
+
+def bar_root_offset(radius: float, bar_thickness: float) -> float:
+    """x − cx where a bar of thickness t on a cylinder's centreline leaves the cylinder:
+    sqrt(R² − (t/2)²)."""
+    return float(np.sqrt(radius**2 - (0.5 * bar_thickness) ** 2))
+
+
+def _check_bar(radius: float, bar_length: float, bar_thickness: float) -> None:
+    if not bar_length > 0.0:
+        raise ValueError(f"bar_length must be positive, got {bar_length}")
+    if not 0.0 < bar_thickness < 2.0 * radius:
+        raise ValueError(f"bar_thickness must lie in (0, diameter = {2.0 * radius}), got "
+                         f"{bar_thickness}")
+
+
+def cylinder_bar_2d(center: ArrayLike, radius: float, dp: float, layers: int,
+                    bar_length: float, bar_thickness: float) -> BodyParticles:
+    """A circular cylinder with a rectangular bar behind it (+x): the Turek & Hron (2006) body.
+
+    Geometry: a disc of radius R about (cx, cy), and a bar of thickness t whose centreline is
+    y = cy, from the cylinder to its tip at x_tip = cx + R + bar_length (bar_length is measured
+    from the cylinder's downstream point cx + R, as in the benchmark: 0.35 for the tip at 0.6).
+    The bar leaves the cylinder at x_clamp = cx + sqrt(R² − (t/2)²) (0.248990 for the
+    benchmark, R = 0.05, t = 0.02); its free length is L_b = x_tip − x_clamp.
+
+    Particles, the cylinder's first, then the bar's:
+
+    - the cylinder: :func:`cylinder_rings_2d`, unchanged in position. The bar covers the arc
+      |θ| < θ_c = asin(t / 2R) of the surface r = R. Each outer-ring particle j stands for the
+      arc [θ_j − π/n_0, θ_j + π/n_0]; its area becomes the length R·Δθ of that arc that lies
+      outside the covered one. A particle whose arc is covered entirely (it sits under the bar
+      root, inside the union) gets area 0 and surface False; one whose arc is covered in part
+      keeps surface True with the shorter length. The cylinder's areas then add up to the
+      uncovered perimeter 2πR − 2Rθ_c exactly.
+    - the bar: a Cartesian lattice of n_x × n_y particles at
+      x_i = x_clamp + (i + ½) dx, i = 0 … n_x − 1, with n_x = max(1, round(L_b / dp)), dx = L_b/n_x
+      y_j = cy − t/2 + (j + ½) dy, j = 0 … n_y − 1, with n_y = max(1, round(t / dp)), dy = t/n_y
+      so its last column lies dx/2 inside the tip and its outer rows dy/2 inside the faces,
+      as the cylinder's outer ring lies dp/2 inside r = R. The bar is thin: all its rows are
+      body particles, with no requirement that they fill the kernel support. n_y ≥ 2 is
+      required (t ≥ 1.5 dp), since one row cannot carry both faces.
+
+    Surface of the bar (layer 0): the top row (normal (0, 1), area dx), the bottom row
+    ((0, −1), dx) and the tip column ((1, 0), dy). Corner rule: each tip corner belongs to
+    both its row and the tip column and carries both patches, area dx + dy, with the normal
+    (1, ±1)/√2. So Σ area over the bar is 2 n_x dx + n_y dy = 2 L_b + t exactly, and the
+    whole body's Σ area is the union's perimeter, 2πR − 2R asin(t/2R) + 2 L_b + t, exactly
+    (up to round-off). Σ area·n is not exactly 0: a corner's area·n is (dx + dy)(1, ±1)/√2
+    where its two patches give (dy, ±dx), so the corners leave √2 (dx + dy) − 2 dy along +x,
+    (2√2 − 2) dp ≈ 0.83 dp when dx = dy = dp (the ±y parts cancel); and the cylinder's
+    particles carry the normal at their centre, not the mean over their (partly covered) arc.
+
+    Other bar particles: surface False, area 0, layer = distance in rows or columns to the
+    nearest of the top row, bottom row and tip column, normal that surface's (the root end,
+    against the cylinder, is not a surface).
+
+    A cylinder particle with no area that lies within dp/2 of a bar particle (possible for a
+    thick bar, whose root cuts deep into the cylinder) is dropped, so that no two particles
+    duplicate a site. For the benchmark at dp = 0.01, 0.005 and 0.0025 none is dropped.
+
+    The returned body's ``inside`` is :func:`inside_cylinder_bar` for this shape.
+    """
+    _check(radius, dp, layers)
+    _check_bar(radius, bar_length, bar_thickness)
+    center = np.asarray(center, dtype=float).reshape(2)
+    cx, cy = center
+    half = 0.5 * bar_thickness
+    x_clamp = cx + bar_root_offset(radius, bar_thickness)
+    bar_free = cx + radius + bar_length - x_clamp
+    n_x = max(1, int(round(bar_free / dp)))
+    n_y = max(1, int(round(bar_thickness / dp)))
+    if n_y < 2:
+        raise ValueError(f"bar_thickness = {bar_thickness} gives {n_y} row of particles at "
+                         f"dp = {dp}; the bar needs at least 2 rows (bar_thickness ≥ 1.5 dp)")
+    dx, dy = bar_free / n_x, bar_thickness / n_y
+
+    # The cylinder, with the arc under the bar root taken off its outer-ring areas.
+    cyl = cylinder_rings_2d(center, radius, dp, layers)
+    area = cyl.area.copy()
+    outer = np.flatnonzero(cyl.layer == 0)
+    half_patch = np.pi / outer.size
+    rel = cyl.position[outer] - center
+    theta = np.arctan2(rel[:, 1], rel[:, 0])
+    theta_c = np.arcsin(half / radius)
+    covered = np.clip(np.minimum(theta + half_patch, theta_c)
+                      - np.maximum(theta - half_patch, -theta_c), 0.0, None)
+    exposed = 2.0 * half_patch - covered
+    exposed[exposed < 1e-9 * half_patch] = 0.0
+    area[outer] = radius * exposed
+    surface = area > 0.0
+
+    # The bar lattice, column by column (y fastest).
+    i, j = np.meshgrid(np.arange(n_x), np.arange(n_y), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    bar_position = np.stack([x_clamp + (i + 0.5) * dx, cy - half + (j + 0.5) * dy], axis=1)
+    to_top, to_bottom, to_tip = n_y - 1 - j, j, n_x - 1 - i
+    bar_layer = np.minimum(np.minimum(to_top, to_bottom), to_tip).astype(np.int64)
+    bar_normal = np.zeros((i.size, 2))
+    bar_normal[to_top == bar_layer, 1] += 1.0
+    bar_normal[to_bottom == bar_layer, 1] -= 1.0
+    bar_normal[to_tip == bar_layer, 0] += 1.0
+    length = np.linalg.norm(bar_normal, axis=1)
+    bar_normal[length == 0.0] = (1.0, 0.0)  # a middle row equidistant from both faces
+    bar_normal /= np.linalg.norm(bar_normal, axis=1)[:, None]
+    bar_area = dx * ((to_top == 0).astype(float) + (to_bottom == 0)) + dy * (to_tip == 0)
+    bar_surface = bar_layer == 0
+
+    # No duplicate sites: drop area-less cylinder particles within dp/2 of the bar.
+    keep = np.ones(len(cyl), dtype=bool)
+    near = np.flatnonzero((cyl.position[:, 0] > x_clamp - dp) & (
+        np.abs(cyl.position[:, 1] - cy) < half + dp) & ~surface)
+    if near.size:
+        d2 = np.sum((cyl.position[near, None, :] - bar_position[None, :, :]) ** 2, axis=2)
+        keep[near[np.min(d2, axis=1) < (0.5 * dp) ** 2]] = False
+
+    return BodyParticles(
+        position=np.concatenate([cyl.position[keep], bar_position]),
+        normal=np.concatenate([cyl.normal[keep], bar_normal]),
+        area=np.concatenate([area[keep], bar_area]),
+        surface=np.concatenate([surface[keep], bar_surface]),
+        layer=np.concatenate([cyl.layer[keep], bar_layer]),
+        inside=_CylinderBarRegion((float(cx), float(cy)), float(radius), float(bar_length),
+                                  float(bar_thickness)),
+    )
+
+
+def inside_cylinder_bar(points: ArrayLike, center: ArrayLike, radius: float, bar_length: float,
+                        bar_thickness: float, clearance: float = 0.0) -> np.ndarray:
+    """Mask of points inside the union of the disc |x − c| < R and the bar rectangle
+    [cx, cx + R + bar_length] × [cy − t/2, cy + t/2], grown by ``clearance`` (the points
+    nearer than clearance to it). ``points`` is (N, 2) or (N, 3); only x and y count."""
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] not in (2, 3):
+        raise ValueError(f"points must be (N, 2) or (N, 3), got shape {points.shape}")
+    center = np.asarray(center, dtype=float).ravel()[:2]
+    disc = inside_cylinder(points, center, radius, clearance)
+    x, y = points[:, 0], np.abs(points[:, 1] - center[1])
+    x0, x1, half = center[0], center[0] + radius + bar_length, 0.5 * bar_thickness
+    strictly = (x > x0) & (x < x1) & (y < half)
+    gap_x = np.maximum(np.maximum(x0 - x, x - x1), 0.0)
+    gap_y = np.maximum(y - half, 0.0)
+    return disc | strictly | (np.hypot(gap_x, gap_y) < clearance)
+
+
+@dataclass(frozen=True)
+class _CylinderBarRegion:
+    """``BodyParticles.inside`` of a cylinder-bar body (a plain object, so that it pickles)."""
+
+    center: tuple[float, float]
+    radius: float
+    bar_length: float
+    bar_thickness: float
+
+    def __call__(self, points: np.ndarray, clearance: float = 0.0) -> np.ndarray:
+        return inside_cylinder_bar(points, self.center, self.radius, self.bar_length,
+                                   self.bar_thickness, clearance)
 
 
 def body_surface_area(body: BodyParticles) -> float:

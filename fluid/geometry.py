@@ -236,10 +236,34 @@ def build_flow_domain(
 
 
 def _inside_body(points: np.ndarray, body: BodyParticles, dp: float) -> np.ndarray:
-    """Lattice points covered by a body: those nearer than dp/2 to the body's region, judged
-    from its outermost particles (the surface lies dp/2 outside them)."""
+    """Lattice points covered by a body: those nearer than dp/2 to the region its particles
+    fill, i.e. inside its surface (which lies dp/2 outside the outermost particles).
+
+    A body with an ``inside`` callable (a non-circular shape) is judged by it, at clearance 0,
+    and also loses the points nearer than dp/2 to any of its particles (where a lattice row of
+    the body is spaced below dp). Otherwise the body is taken as the disc (2D) or vertical
+    cylinder (3D) that its outermost particles describe."""
+    if body.inside is not None:
+        return np.asarray(body.inside(points, 0.0), dtype=bool) | _near_particles(
+            points, body.position, 0.5 * dp)
     surface = body.position[body.surface]
     centre = body.position.mean(axis=0)
     horizontal = 2 if body.position.shape[1] == 3 else body.position.shape[1]
     radius = float(np.max(np.linalg.norm(surface[:, :horizontal] - centre[:horizontal], axis=1)))
     return inside_cylinder(points, centre[:horizontal], radius + 0.5 * dp)
+
+
+def _near_particles(points: np.ndarray, particles: np.ndarray, distance: float,
+                    chunk: int = 512) -> np.ndarray:
+    """Mask of the points nearer than ``distance`` to any of ``particles`` (brute force over
+    the points in the particles' bounding box grown by ``distance``)."""
+    mask = np.zeros(points.shape[0], dtype=bool)
+    lower = particles.min(axis=0) - distance
+    upper = particles.max(axis=0) + distance
+    candidates = np.flatnonzero(np.all((points > lower) & (points < upper), axis=1))
+    limit = distance * distance
+    for start in range(0, candidates.size, chunk):
+        block = candidates[start:start + chunk]
+        d2 = np.sum((points[block, None, :] - particles[None, :, :]) ** 2, axis=2)
+        mask[block] = np.min(d2, axis=1) < limit
+    return mask

@@ -29,14 +29,17 @@ def bar_msh(
     width: float = 0.0,
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
     order: int = 1,
+    wet_tip: bool = False,
 ) -> Path:
     """Write a bar along +x: ``length`` (x) by ``thickness`` (y) [by ``width`` (z) in 3D].
 
     ``width = 0`` gives a 2D mesh in the x-y plane. Groups: ``base`` (x = x0), ``tip``
-    (x = x0 + length), ``wetted_surface`` (the other sides), ``volume``.
+    (x = x0 + length), ``wetted_surface`` (the other sides), ``volume``. With ``wet_tip`` the
+    tip face belongs to ``wetted_surface`` instead (a flag in a flow is loaded on every face
+    but its clamped root) and there is no ``tip`` group.
     """
     return _box_msh(path, (length, thickness, width), origin, mesh_size, order, axis=0,
-                    end_names=("base", "tip"))
+                    end_names=("base", "wetted_surface" if wet_tip else "tip"))
 
 
 def plate_msh(
@@ -76,7 +79,7 @@ def _box_msh(path, size, origin, mesh_size, order, *, axis, end_names) -> Path:
             cell = occ.addRectangle(origin[0], origin[1], 0.0, lx, ly)
         occ.synchronize()
         low, high = origin[axis], origin[axis] + size[axis]
-        groups: dict[str, list[int]] = {end_names[0]: [], end_names[1]: [], "wetted_surface": []}
+        groups: dict[str, list[int]] = {name: [] for name in (*end_names, "wetted_surface")}
         for _, facet in gmsh.model.getEntities(dim - 1):
             box = gmsh.model.getBoundingBox(dim - 1, facet)
             fmin, fmax = box[axis], box[axis + 3]

@@ -261,3 +261,22 @@ def step_response_peak_ratio(load: str, num_modes: int = 6, samples: int = 20000
     t = np.linspace(0.0, 2.0 * 2.0 * math.pi / omegas[0], samples)
     response = (parts[None, :] * (1.0 - np.cos(omegas[None, :] * t[:, None]))).sum(axis=1)
     return float(response.max() / parts.sum())
+
+
+def plane_strain_strip_tip_deflection(youngs_modulus: float, poisson_ratio: float,
+                                      length: float, thickness: float,
+                                      line_load: float) -> tuple[float, float]:
+    r"""Tip deflection of a clamped strip in plane strain (per unit depth) under a uniform
+    lateral load q (N/m per metre of depth): (bending, shear) parts, m.
+
+    A 2D plane-strain bar is a wide plate strip: its bending stiffness per unit depth is
+    D = E t^3 / (12 (1 - nu^2)) (Timoshenko & Woinowsky-Krieger 1959, cylindrical bending),
+    its shear stiffness kappa G t with G = E / (2 (1 + nu)) and kappa = 5/6 (rectangle):
+
+    .. math::
+        \delta = \frac{q L^4}{8 D} + \frac{q L^2}{2 \kappa G t}
+    """
+    bending = youngs_modulus * thickness**3 / (12.0 * (1.0 - poisson_ratio**2))
+    shear = (5.0 / 6.0) * youngs_modulus / (2.0 * (1.0 + poisson_ratio)) * thickness
+    q, L = line_load, length
+    return q * L**4 / (8.0 * bending), q * L**2 / (2.0 * shear)

@@ -490,6 +490,10 @@ class ElasticModel:
         """A time integrator with its effective operator assembled and factorised once."""
         return DynamicSolver(self, dt, scheme, rho_infinity)
 
+    def quasi_static(self, dt: float, relaxation: float = 1.0) -> QuasiStaticSolver:
+        """Relaxed static solves, one per coupling window (a steady FSI fixed point)."""
+        return QuasiStaticSolver(self, dt, relaxation)
+
     # -- post-processing ----------------------------------------------------------------------
     def _owned_blocks(self, vec: PETSc.Vec) -> np.ndarray:
         return vec.getArray(readonly=True).reshape(-1, self._bs)
@@ -538,6 +542,15 @@ class ElasticModel:
         moment = self.comm.allreduce(np.cross(self._lever[rows], forces).sum(axis=0),
                                      op=MPI.SUM)
         return force, moment
+
+    def displacement_values(self) -> np.ndarray:
+        """A copy of the local dof values of :attr:`u` (for checkpoints)."""
+        return self.u.x.array.copy()
+
+    def set_displacement_values(self, values: np.ndarray) -> None:
+        """Set :attr:`u` from :meth:`displacement_values` (ghosts updated)."""
+        self.u.x.array[:] = values
+        self.u.x.scatter_forward()
 
     def point_locator(self, points: np.ndarray) -> PointEvaluator:
         """A reusable evaluator of functions of V at fixed physical points."""
@@ -628,7 +641,38 @@ class PointEvaluator:
         return total
 
 
-class DynamicSolver:
+class _SolverState:
+    """u, v, a (on the model's space), t and the last load of a structural integrator, with
+    the in-memory checkpoint the implicit coupling repeats windows from."""
+
+    model: ElasticModel
+
+    def _start_at_rest(self) -> None:
+        self.u = self.model.u
+        self.v = fem.Function(self.model.V, name="velocity")
+        self.a = fem.Function(self.model.V, name="acceleration")
+        for f in (self.u, self.v, self.a):
+            f.vector.set(0.0)
+        self.t = 0.0
+        self._load = self.model.zero_load()
+
+    def checkpoint(self) -> DynamicState:
+        """Copy of the state, to repeat a coupling window."""
+        return DynamicState(self.t, self.u.vector.copy(), self.v.vector.copy(),
+                            self.a.vector.copy(), self._load.copy())
+
+    def restore(self, state: DynamicState) -> None:
+        """Return to a :meth:`checkpoint`."""
+        self.t = state.time
+        state.displacement.copy(self.u.vector)
+        state.velocity.copy(self.v.vector)
+        state.acceleration.copy(self.a.vector)
+        state.load.copy(self._load)
+        for f in (self.u, self.v, self.a):
+            f.x.scatter_forward()
+
+
+class DynamicSolver(_SolverState):
     r"""Generalised-alpha / Newmark integration of M a + C v + K u = F(t).
 
     The effective operator
@@ -659,13 +703,7 @@ class DynamicSolver:
         operator.axpy(c_mass, self._M, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
         self._ksp = model.make_solver(operator, f"dynamic_{scheme}")
         model._dynamic_solver_info = model.describe(self._ksp)
-        self.u = model.u
-        self.v = fem.Function(model.V, name="velocity")
-        self.a = fem.Function(model.V, name="acceleration")
-        for f in (self.u, self.v, self.a):
-            f.vector.set(0.0)
-        self.t = 0.0
-        self._load = model.zero_load()
+        self._start_at_rest()
         self._rhs = model.zero_load()
         self._work_m = model.zero_load()
         self._work_k = model.zero_load()
@@ -735,20 +773,58 @@ class DynamicSolver:
         :meth:`ElasticModel.base_reaction`), inertia and damping included."""
         return self.model.base_reaction(self._load, self.v, self.a)
 
-    def checkpoint(self) -> DynamicState:
-        """Copy of the state, to repeat a coupling window."""
-        return DynamicState(self.t, self.u.vector.copy(), self.v.vector.copy(),
-                            self.a.vector.copy(), self._load.copy())
 
-    def restore(self, state: DynamicState) -> None:
-        """Return to a :meth:`checkpoint`."""
-        self.t = state.time
-        state.displacement.copy(self.u.vector)
-        state.velocity.copy(self.v.vector)
-        state.acceleration.copy(self.a.vector)
-        state.load.copy(self._load)
-        for f in (self.u, self.v, self.a):
-            f.x.scatter_forward()
+
+class QuasiStaticSolver(_SolverState):
+    r"""Under-relaxed static solves, one per coupling window, for a steady coupled state.
+
+    .. math::
+        u_{n+1} = u_n + \omega\,(K^{-1} F_{n+1} - u_n)
+
+    With ω = 1 each window is the quasi-static response to its load. A steady fluid–structure
+    benchmark (Turek & Hron 2006, FSI1) converges to the same fixed point u = K⁻¹F(u) from
+    any ω in (0, 1]; ω < 1 keeps the staggered iteration stable when the load falls steeply as
+    the structure deflects (the partitioned fixed-point iteration converges only when
+    |ω (1 + g) − 1| < 1 for a load feedback gain g), and plays the part of the structure's
+    missing inertia. It has the interface of :class:`DynamicSolver` that the coupling uses (v
+    and a stay zero).
+    """
+
+    def __init__(self, model: ElasticModel, dt: float, relaxation: float = 1.0):
+        if not 0.0 < relaxation <= 1.0:
+            raise ValueError(f"relaxation must be in (0, 1], got {relaxation}")
+        self.model = model
+        self.dt = float(dt)
+        self.relaxation = float(relaxation)
+        self._start_at_rest()
+        self._previous = model.zero_load()
+        #: |u_{n+1} − u_n| / |u_{n+1}| of the last step: how far from the fixed point.
+        self.last_update_rel = float("nan")
+
+    def initialize(self, load: PETSc.Vec, t: float = 0.0) -> None:
+        """Start undeformed at time t, remembering ``load``."""
+        self.t = float(t)
+        self.u.vector.set(0.0)
+        self.u.x.scatter_forward()
+        load.copy(self._load)
+
+    def step(self, load: PETSc.Vec) -> None:
+        """One window: u += ω (K⁻¹ F − u), then t += dt."""
+        self.u.vector.copy(self._previous)
+        self.model.solve_static(load)
+        if self.relaxation < 1.0:
+            # u = ω u* + (1 − ω) u_prev
+            self.u.vector.scale(self.relaxation)
+            self.u.vector.axpy(1.0 - self.relaxation, self._previous)
+            self.u.x.scatter_forward()
+        size = self.u.vector.norm()
+        self._previous.axpy(-1.0, self.u.vector)
+        self.last_update_rel = self._previous.norm() / size if size > 0.0 else 0.0
+        load.copy(self._load)
+        self.t += self.dt
+
+    def base_reaction(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.model.base_reaction(self._load)
 
 
 #: Node order of VTK/XDMF higher-order cells, from basix (dolfinx) local node order.

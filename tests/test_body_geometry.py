@@ -1,19 +1,27 @@
-"""Boundary-particle cylinders: ring radii, spacing, normals, surface measure, masks."""
+"""Boundary-particle bodies: cylinder rings (radii, spacing, normals, surface measure, masks)
+and the Turek & Hron cylinder with a bar."""
 
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
 
+from coupling.config import ConfigError, load_case
+from coupling.runner import body_particle_sets
 from fluid.bodies import (
     BodyParticles,
     body_surface_area,
+    cylinder_bar_2d,
     cylinder_rings_2d,
     inside_cylinder,
+    inside_cylinder_bar,
     vertical_cylinder_3d,
 )
+from fluid.geometry import build_flow_domain
+from fluid.particles import BODY, FLUID
 
 CENTER = np.array([1.3, -0.4])
 R, DP, LAYERS = 0.5, 0.02, 4
@@ -129,3 +137,216 @@ def test_inside_cylinder_2d_and_3d():
                                   [True, True, False, False])
     body = cylinder_rings_2d(CENTER, R, DP, LAYERS)
     assert np.all(inside_cylinder(body.position, CENTER, R))
+
+
+# --- The Turek & Hron (2006) body: a cylinder with a bar behind it ------------------------------
+
+TH_CENTER, TH_R, TH_BAR, TH_T = np.array([0.2, 0.2]), 0.05, 0.35, 0.02
+TH_CLAMP = 0.2 + math.sqrt(TH_R**2 - (0.5 * TH_T) ** 2)  # 0.248990
+TH_FREE = 0.6 - TH_CLAMP                                  # L_b, root to tip
+TH_PERIMETER = 2.0 * math.pi * TH_R - 2.0 * TH_R * math.asin(TH_T / (2.0 * TH_R)) + (
+    2.0 * TH_FREE + TH_T)                                  # arc outside the bar + the bar
+
+
+def _turek_hron(dp: float, layers: int = 4) -> BodyParticles:
+    return cylinder_bar_2d(TH_CENTER, TH_R, dp, layers, TH_BAR, TH_T)
+
+
+def _bar_part(body: BodyParticles, dp: float, layers: int = 4) -> slice:
+    n_cylinder = len(cylinder_rings_2d(TH_CENTER, TH_R, dp, layers))
+    return slice(n_cylinder, len(body))
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray | None = None) -> float:
+    d = np.linalg.norm(a[:, None, :] - (a if b is None else b)[None, :, :], axis=2)
+    if b is None:
+        np.fill_diagonal(d, np.inf)
+    return float(d.min())
+
+
+def test_cylinder_bar_geometry():
+    dp = 0.005
+    body = _turek_hron(dp)
+    assert TH_CLAMP == pytest.approx(0.248990, abs=1e-6)
+    bar = _bar_part(body, dp)
+    # The cylinder's particles first, unmoved; then the bar's lattice.
+    np.testing.assert_array_equal(body.position[:bar.start],
+                                  cylinder_rings_2d(TH_CENTER, TH_R, dp, 4).position)
+    x, y = body.position[bar, 0], body.position[bar, 1]
+    assert np.all((x > TH_CLAMP) & (x < 0.6) & (y > 0.19) & (y < 0.21))
+    n_x, n_y = round(TH_FREE / dp), round(TH_T / dp)
+    dx, dy = TH_FREE / n_x, TH_T / n_y
+    assert len(body) - bar.start == n_x * n_y
+    assert x.max() == pytest.approx(0.6 - 0.5 * dx, rel=1e-12)
+    assert x.min() == pytest.approx(TH_CLAMP + 0.5 * dx, rel=1e-12)
+    assert y.max() == pytest.approx(0.21 - 0.5 * dy, rel=1e-12)
+    # Surface of the bar: top and bottom rows and the tip column; corners carry dx + dy.
+    surface, area, normal = body.surface[bar], body.area[bar], body.normal[bar]
+    assert np.count_nonzero(surface) == 2 * n_x + n_y - 2
+    assert np.all(area[~surface] == 0.0) and np.all(body.layer[bar][~surface] >= 1)
+    assert np.all(body.layer[bar][surface] == 0)
+    corner = surface & np.isclose(x, x.max()) & np.isclose(np.abs(y - 0.2), 0.01 - 0.5 * dy)
+    assert np.count_nonzero(corner) == 2
+    np.testing.assert_allclose(area[corner], dx + dy, rtol=1e-12)
+    np.testing.assert_allclose(np.abs(normal[corner]), 1.0 / math.sqrt(2.0), rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(body.normal, axis=1), 1.0, rtol=1e-12)
+    assert float(np.sum(area)) == pytest.approx(2.0 * TH_FREE + TH_T, abs=1e-12)
+    # The whole body: the union's perimeter (the covered arc taken off the cylinder).
+    total = body_surface_area(body)
+    assert abs(total / TH_PERIMETER - 1.0) < 0.02
+    assert total == pytest.approx(TH_PERIMETER, rel=1e-9)
+    covered = ~body.surface[:bar.start] & (body.layer[:bar.start] == 0)
+    assert np.count_nonzero(covered) > 0
+    assert np.all(body.position[:bar.start][covered, 0] > 0.2)
+    # A closed surface: Σ area·n ≈ 0 (what is left is the corners' (2√2 − 2) dp along x).
+    closure = np.linalg.norm(np.sum(body.area[:, None] * body.normal, axis=0)) / TH_PERIMETER
+    assert closure < 5e-3
+
+
+@pytest.mark.parametrize("dp", [0.01, 0.005, 0.0025])
+def test_cylinder_bar_has_no_duplicate_particles(dp):
+    body = _turek_hron(dp)
+    assert _min_distance(body.position) > 0.5 * dp
+    assert len(body) - _bar_part(body, dp).start == round(TH_FREE / dp) * round(TH_T / dp)
+    assert body_surface_area(body) == pytest.approx(TH_PERIMETER, rel=1e-9)
+
+
+def test_inside_cylinder_bar():
+    points = np.array([
+        [0.2, 0.2],      # centre
+        [0.5, 0.205],    # in the bar
+        [0.5, 0.215],    # above the bar
+        [0.599, 0.2],    # just inside the tip
+        [0.605, 0.2],    # just beyond the tip
+        [0.2, 0.26],     # above the cylinder
+        [0.1, 0.2],      # upstream
+    ])
+    args = (TH_CENTER, TH_R, TH_BAR, TH_T)
+    np.testing.assert_array_equal(inside_cylinder_bar(points, *args),
+                                  [True, True, False, True, False, False, False])
+    np.testing.assert_array_equal(inside_cylinder_bar(points, *args, clearance=0.012),
+                                  [True, True, True, True, True, True, False])
+    body = _turek_hron(0.005)
+    assert np.all(inside_cylinder_bar(body.position, *args))
+    np.testing.assert_array_equal(body.inside(points, 0.012),
+                                  inside_cylinder_bar(points, *args, clearance=0.012))
+    again = pickle.loads(pickle.dumps(body))
+    np.testing.assert_array_equal(again.inside(points, 0.0), body.inside(points, 0.0))
+
+
+@pytest.mark.parametrize("bar_length, thickness", [
+    (TH_BAR, TH_T),        # the benchmark: dx ≈ dy = dp
+    (TH_BAR, 0.018),       # dy < dp, rows off the fluid lattice
+    (0.352495, TH_T),      # dx < dp, the tip 5 µm short of a lattice point
+])
+def test_flow_domain_around_the_cylinder_bar(bar_length, thickness):
+    dp = 0.005
+    body = cylinder_bar_2d(TH_CENTER, TH_R, dp, 4, bar_length, thickness)
+    domain = build_flow_domain(np.array([0.8, 0.41]), 0.41, dp, 1000.0, 3.0, 0.0, 3,
+                               ("walls", "walls"), True, 0.0, [body])
+    p = domain.particles
+    fluid = p.position[p.kind == FLUID]
+    # No fluid inside the bar or the cylinder, none nearer than dp/2 to a body particle.
+    assert not np.any(inside_cylinder_bar(fluid, TH_CENTER, TH_R, bar_length, thickness))
+    near = fluid[np.all(np.abs(fluid - [0.4, 0.2]) < [0.25, 0.08], axis=1)]
+    assert _min_distance(near, body.position) >= 0.5 * dp - 1e-12
+    # ... but the fluid reaches the body: the lattice points just outside the faces survive.
+    def survives(x, y):
+        return np.any(np.all(np.abs(fluid - [x, y]) < 1e-9, axis=1))
+
+    assert survives(0.4025, 0.2125) and survives(0.4025, 0.1875)
+    assert survives(0.1475, 0.2025)   # upstream of the cylinder, dp/2 outside r = R
+    tip = 0.25 + bar_length
+    x_out = dp * (math.ceil(tip / dp - 0.5) + 0.5)  # first lattice column beyond the tip
+    last_column = tip - 0.5 * (tip - TH_CLAMP) / round((tip - TH_CLAMP) / dp)
+    assert survives(x_out, 0.2025) == (x_out - last_column >= 0.5 * dp)
+    assert survives(x_out + dp, 0.2025)
+    ident = domain.body_surfaces[0]["ident"]
+    assert np.all(p.kind[ident] == BODY)
+    assert float(np.sum(domain.body_surfaces[0]["area"])) == pytest.approx(
+        body_surface_area(body), rel=1e-12)
+
+
+@pytest.mark.parametrize("radius, bar_length, thickness, dp", [
+    (0.05, 0.0, 0.02, 0.005),     # no bar
+    (0.05, 0.35, 0.1, 0.005),     # as thick as the cylinder
+    (0.05, 0.35, 0.006, 0.005),   # one row of particles
+])
+def test_cylinder_bar_bad_arguments_raise(radius, bar_length, thickness, dp):
+    with pytest.raises(ValueError):
+        cylinder_bar_2d(TH_CENTER, radius, dp, 3, bar_length, thickness)
+
+
+TH_CASE = """
+[case]
+type = "flow"
+[geometry]
+tank_size = [0.8, 0.41]
+water_origin = [0.0, 0.0]
+water_size = [0.8, 0.41]
+[boundaries]
+x = "open"
+y = "walls"
+lid = true
+[flow]
+velocity = 0.2
+reference_length = 0.1
+[fluid]
+dp = 0.005
+gravity = 0.0
+viscosity = "laminar"
+nu = 1.0e-3
+[bodies.flag]
+shape = "cylinder-bar"
+center = [0.2, 0.2]
+diameter = 0.1
+bar_length = 0.35
+bar_thickness = 0.02
+"""
+
+
+def test_cylinder_bar_case_loads_and_builds(tmp_path):
+    (tmp_path / "case.toml").write_text(TH_CASE)
+    cfg = load_case(tmp_path)
+    (_, flag), = cfg.bodies
+    assert (flag.shape, flag.bar_length, flag.bar_thickness) == ("cylinder-bar", 0.35, 0.02)
+    body, = body_particle_sets(cfg)
+    dp = cfg.fluid.dp
+    layers = min(cfg.wall_layers, int(0.05 / dp))
+    bar = body.position[len(cylinder_rings_2d(TH_CENTER, TH_R, dp, layers)):]
+    assert bar.shape == (round(TH_FREE / dp) * round(TH_T / dp), 2)
+    assert bar[:, 0].max() == pytest.approx(0.6 - 0.5 * TH_FREE / round(TH_FREE / dp))
+    assert body.inside is not None
+    assert body_surface_area(body) == pytest.approx(TH_PERIMETER, rel=1e-9)
+
+
+@pytest.mark.parametrize("change, fragment", [
+    ({"bar_thickness": 0.1}, "bodies.flag.bar_thickness"),
+    ({"bar_thickness": 0.12}, "bodies.flag.bar_thickness"),
+    ({"bar_thickness": 0.0}, "bodies.flag.bar_thickness"),
+    ({"bar_thickness": 0.006}, "bodies.flag.bar_thickness"),  # one particle row at dp = 0.005
+    ({"bar_length": 0.0}, "bodies.flag.bar_length"),
+    ({"bar_length": 0.6}, "bodies.flag.bar_length"),          # the tip beyond x = 0.8
+    ({"shape": "cylinder"}, "bodies.flag.bar_length"),        # bar keys without the bar
+])
+def test_cylinder_bar_config_errors_name_the_key(tmp_path, change, fragment):
+    text = TH_CASE
+    for key, value in change.items():
+        lines = [line for line in text.splitlines() if not line.startswith(f"{key} =")]
+        text = "\n".join(lines) + f"\n{key} = {value!r}\n".replace("'", '"')
+    (tmp_path / "case.toml").write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_case(tmp_path)
+    assert fragment in str(err.value)
+    assert str(list(change.values())[0]) in str(err.value)
+
+
+def test_cylinder_bar_is_2d_only(tmp_path):
+    text = TH_CASE.replace("tank_size = [0.8, 0.41]", "tank_size = [0.8, 0.41, 0.1]").replace(
+        "water_origin = [0.0, 0.0]", "water_origin = [0.0, 0.0, 0.0]").replace(
+        "water_size = [0.8, 0.41]", "water_size = [0.8, 0.41, 0.1]").replace(
+        'y = "walls"', 'y = "walls"\nz = "walls"')
+    (tmp_path / "case.toml").write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_case(tmp_path)
+    assert "bodies.flag.shape" in str(err.value) and "2D" in str(err.value)

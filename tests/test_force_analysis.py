@@ -21,7 +21,8 @@ from coupling.force_analysis import (
 
 BODY_METRIC_KEYS = {
     "cd_mean", "cl_mean", "cl_rms", "cl_amplitude", "strouhal", "analysis_window_s",
-    "cd_rms", "shedding_frequency_hz", "spectrum_peak_quality", "fx_mean_n", "fy_amplitude_n",
+    "cd_rms", "shedding_frequency_hz", "spectrum_peak_quality", "fx_mean_n", "fy_mean_n",
+    "fy_amplitude_n",
     "cl_rms_raw", "cl_amplitude_raw", "lowpass_strouhal",
 }
 
@@ -152,6 +153,7 @@ def test_body_metrics_of_synthetic_forces():
     assert metrics["strouhal"] == pytest.approx(St, rel=1e-3)
     assert metrics["spectrum_peak_quality"] > 1e3
     assert metrics["fx_mean_n"] == pytest.approx(cd0 * q_area, rel=1e-3)
+    assert metrics["fy_mean_n"] == pytest.approx(cl0 * q_area, rel=1e-3)
     assert metrics["fy_amplitude_n"] == pytest.approx(cl1 * q_area, rel=1e-3)
     for key, value in metrics.items():
         if key == "analysis_window_s":

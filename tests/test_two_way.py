@@ -203,17 +203,23 @@ def test_viv_lockin_band():
     in 0.4–0.65 with f/fN close to 1; at U* = 3 and 8, outside lock-in, A/D < 0.1."""
     from tests.test_validation_flow import VALIDATION_OUT
 
-    viv = {}
+    viv, missing = {}, []
     for u_star in (3.0, 4.0, 5.0, 6.0, 7.0, 8.0):
         path = VALIDATION_OUT / f"viv-re100-ustar-{u_star:g}" / "summary.json"
-        if not path.exists():
-            pytest.skip(
-                f"nothing measured yet: {path} is missing (run test_viv_sweep_production "
-                "first, about 1.5-2 h per U* here). Target: peak A/D 0.4-0.65 with f/fN "
-                "within 0.15 of 1, A/D < 0.1 at U* = 3 and 8. Suspected outcome: short of "
-                "the band, since the fixed cylinder at D/20 sheds like Re 60-70 (St 0.147, "
-                "Cl 0.142 at Re 100).")
-        viv[u_star] = json.loads(path.read_text())["metrics"]["viv"]
+        if path.exists():
+            viv[u_star] = json.loads(path.read_text())["metrics"]["viv"]
+        else:
+            missing.append(u_star)
+    if missing:
+        measured = "; ".join(f"U* = {u:g}: A/D {v['amplitude_over_d']:.3f}, f/fN "
+                             f"{v['frequency_ratio']:.3f}" for u, v in viv.items()) or "none"
+        pytest.skip(
+            f"sweep incomplete: no run at U* = {', '.join(f'{u:g}' for u in missing)} (run "
+            "test_viv_sweep_production, about 45 min per U* here). Measured so far: "
+            f"{measured}. Target: peak A/D 0.4-0.65 with f/fN within 0.15 of 1, A/D < 0.1 at "
+            "U* = 3 and 8. Suspected outcome: lock-in shifted to U* near 1/St = 6.8 and the "
+            "peak short of the band, since the fixed cylinder at D/20 sheds like Re 60-70 "
+            "(St 0.147, Cl 0.142 at Re 100).")
     peak = max(viv, key=lambda u: viv[u]["amplitude_over_d"])
     assert 0.4 <= viv[peak]["amplitude_over_d"] <= 0.65
     assert viv[peak]["frequency_ratio"] == pytest.approx(1.0, abs=0.15)

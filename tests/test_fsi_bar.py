@@ -1,0 +1,200 @@
+"""The 2D elastic bar of the Turek-Hron flag: mesh groups, a plane-strain cantilever against
+its beam reference, the relaxed quasi-static solver, and the FSI1 case's configuration."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from coupling.config import load_case
+from coupling.output import read_checkpoint
+from coupling.runner import body_particle_sets
+from coupling.schema import ConfigError, build_section
+from coupling.structure_config import StructureConfig
+from coupling.structure_stage import _tip_probe, build_model
+from structure import analytic
+from tests.conftest import CASES, sphfsi
+
+BAR = {"model": "elastic", "geometry": "bar", "E": 1.4e6, "nu": 0.4, "rho": 1000.0,
+       "diameter": 0.1, "length": 0.35, "thickness": 0.02, "mesh_size": 0.005,
+       "element_degree": 2}
+
+
+def bar_model(tmp_path, **overrides):
+    cfg = build_section(StructureConfig, {**BAR, **overrides}, "structure")
+    model, metrics, _, _ = build_model(cfg, tmp_path, MPI.COMM_SELF, lambda *_: None)
+    return cfg, model, metrics
+
+
+def top_pressure_load(model, pressure):
+    """-p n on the top face (y = +t/2) only: a line load q = p per metre, downwards."""
+    facets = model.facet_set("wetted_surface").gather()
+    traction = np.zeros((facets.centroids.shape[0], 3))
+    top = facets.normals[:, 1] > 0.9
+    traction[top, 1] = -pressure
+    return model.traction_load_global("wetted_surface", traction), facets, top
+
+
+def test_bar_mesh_wets_top_bottom_and_tip(tmp_path):
+    cfg, model, _ = bar_model(tmp_path)
+    facets = model.facet_set("wetted_surface").gather()
+    assert facets.areas.sum() == pytest.approx(2 * cfg.length + cfg.thickness, rel=1e-12)
+    base = model.facet_set("base").gather()
+    assert base.areas.sum() == pytest.approx(cfg.thickness, rel=1e-12)
+    np.testing.assert_allclose(model.base_centre, [0.0, 0.0, 0.0], atol=1e-14)
+    np.testing.assert_allclose(model.axis, [1.0, 0.0, 0.0])
+
+
+def test_plane_strain_bar_matches_the_strip_reference(tmp_path):
+    cfg, model, _ = bar_model(tmp_path)
+    vector, _, _ = top_pressure_load(model, 10.0)
+    force, moment = model.resultant(vector)
+    assert force[1] == pytest.approx(-10.0 * cfg.length, rel=1e-10)
+    model.solve_static(vector)
+    tip = _tip_probe(model, cfg)(model.u)[0]
+    bending, shear = analytic.plane_strain_strip_tip_deflection(
+        cfg.E, cfg.nu, cfg.length, cfg.thickness, 10.0)
+    assert tip[1] == pytest.approx(-(bending + shear), rel=0.01)
+
+
+def test_quasi_static_solver_relaxes_geometrically(tmp_path):
+    """u_n = (1 - (1 - ω)^n) K⁻¹F under a constant load: the fixed point is the static one."""
+    cfg, model, _ = bar_model(tmp_path, mesh_size=0.01)
+    vector, _, _ = top_pressure_load(model, 10.0)
+    model.solve_static(vector)
+    probe = _tip_probe(model, cfg)
+    exact = probe(model.u)[0, 1]
+    solver = model.quasi_static(0.01, relaxation=0.3)
+    solver.initialize(model.zero_load(), t=1.0)
+    assert probe(solver.u)[0, 1] == 0.0
+    for n in range(1, 6):
+        solver.step(vector)
+        assert probe(solver.u)[0, 1] == pytest.approx((1 - 0.7**n) * exact, rel=1e-9)
+    assert solver.t == pytest.approx(1.05)
+    state = solver.checkpoint()
+    solver.step(vector)
+    solver.restore(state)
+    assert probe(solver.u)[0, 1] == pytest.approx((1 - 0.7**5) * exact, rel=1e-12)
+
+
+@pytest.mark.parametrize("table, key", [
+    ({"thickness": 0.0}, "structure.thickness"),
+    ({"thickness": 0.4}, "structure.thickness"),
+    ({"mesh_size": 0.05}, "structure.mesh_size"),
+    ({"still_water_level": 0.1}, "structure.still_water_level"),
+    ({"geometry": "flag"}, "structure.geometry"),
+])
+def test_bar_config_errors_name_the_key(table, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        build_section(StructureConfig, {**BAR, **table}, "structure")
+
+
+# -- the coupled case ---------------------------------------------------------------------------
+
+COARSE_FSI = ["fluid.dp=0.01", "flow.ramp_time=0.1", "time.end=0.3",
+              "metrics.analysis_window=[0.2,0.3]", "coupling.interval=0.001",
+              "output.snapshots=false"]
+
+
+def test_fsi1_case_loads_with_the_bar_behind_the_cylinder():
+    case = load_case(CASES / "turek-hron-fsi1")
+    x_root = 0.2 + math.sqrt(0.05**2 - 0.01**2)
+    assert case.structure_origin == pytest.approx((x_root, 0.2, 0.0), abs=1e-12)
+    assert case.structure.length == pytest.approx(0.6 - x_root, abs=1e-6)
+    assert case.interface_axis == (1.0, 0.0, 0.0)
+    with pytest.raises(ConfigError, match=r"structure\.length"):
+        load_case(CASES / "turek-hron-fsi1", ["structure.length=0.3"])
+    with pytest.raises(ConfigError, match=r"structure\.thickness"):
+        load_case(CASES / "turek-hron-fsi1", ["structure.thickness=0.015"])
+
+
+@pytest.fixture(scope="module")
+def fsi_coarse(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fsi1") / "run"
+    args = ["run", str(CASES / "turek-hron-fsi1"), "--out", str(out), "--force"]
+    for item in COARSE_FSI:
+        args += ["--set", item]
+    sphfsi(*args, check=True)
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_coarse_fsi1_moves_only_the_bar(fsi_coarse):
+    """The cylinder stays where it was built; the bar's particles carry the bar's
+    displacement, zero at its root and largest at its tip, where it matches the FEM tip."""
+    out, summary = fsi_coarse
+    metrics = summary["metrics"]
+    coupling = metrics["coupling"]
+    assert coupling["mode"] == "two-way" and coupling["windows"] >= 299
+    assert coupling["max_force_mismatch_rel"] < 1e-10
+    assert coupling["max_moment_mismatch_rel"] < 1e-10
+    assert metrics["structure"]["analysis"] == "dynamic (two-way)"
+    case = load_case(CASES / "turek-hron-fsi1", COARSE_FSI)
+    built = body_particle_sets(case)[0].position
+    state, _, _ = read_checkpoint(out / "checkpoint.h5")
+    body = state["kind"] == 2
+    order = np.argsort(state["ident"][body])
+    now = state["position"][body][order]
+    assert now.shape == built.shape
+    x_root = case.structure_origin[0]
+    cylinder = built[:, 0] < x_root
+    np.testing.assert_array_equal(now[cylinder], built[cylinder])
+    u = now[~cylinder] - built[~cylinder]
+    # The FEM displacement at the particles' own (reference) points: the MLS motion map
+    # from the facets reproduces it. At t = 0.3 s the coarse bar still rings in higher modes
+    # (a wavelength of ~0.1 m along it), which linear MLS over 16 facets resolves only roughly.
+    _, _, extra = read_checkpoint(out / "checkpoint.h5")
+    _, model, _ = bar_model(out, **{k: getattr(case.structure, k) for k in (
+        "length", "thickness", "mesh_size", "element_degree")})
+    model.set_displacement_values(extra["coupling_elastic_u"])
+    bar = built[~cylinder]
+    local = np.zeros((bar.shape[0], 3))
+    local[:, :2] = bar - np.asarray(case.structure_origin)[:2]
+    exact = model.point_locator(local)(model.u)[:, :2]
+    scale = np.abs(exact).max()
+    assert scale > 0.0
+    assert np.abs(u - exact).max() < 0.1 * scale
+    near_root = bar[:, 0] < x_root + 0.011
+    assert np.abs(u[near_root]).max() < 0.05 * scale
+
+
+def run_fsi1_production(name: str, *sets: str) -> dict:
+    from tests.test_validation_flow import VALIDATION_OUT
+
+    out = VALIDATION_OUT / name
+    args = ["run", str(CASES / "turek-hron-fsi1"), "--out", str(out), "--force"]
+    for item in sets:
+        args += ["--set", item]
+    sphfsi(*args, check=True, timeout=4 * 3600)
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.validate
+def test_fsi1_production_matches_turek_hron():
+    """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md)."""
+    from coupling.coupling_report import FSI1_REFERENCE, FSI1_TOLERANCE, fsi1_values
+
+    values = fsi1_values(run_fsi1_production("turek-hron-fsi1"))
+    for key in ("uy", "drag", "lift"):
+        assert values[key] == pytest.approx(FSI1_REFERENCE[key], rel=FSI1_TOLERANCE), key
+
+
+@pytest.mark.validate
+def test_fsi1_one_way_keeps_the_rigid_bar_lift():
+    """One-way, the flow never sees the bar bend: its lift is that of the rigid bar (CFD1,
+    1.119 N/m in the reference), above the coupled 0.764 N/m, and so is the tip deflection it
+    drives. The test asserts that direction, measured against the two-way run."""
+    from coupling.coupling_report import fsi1_values
+    from tests.test_validation_flow import VALIDATION_OUT
+
+    one = fsi1_values(run_fsi1_production("turek-hron-fsi1-oneway", "coupling.mode=one-way",
+                                          "coupling.interval=0.02"))
+    path = VALIDATION_OUT / "turek-hron-fsi1" / "summary.json"
+    if not path.exists():
+        pytest.skip(f"no two-way run to compare with: {path} is missing")
+    two = fsi1_values(json.loads(path.read_text()))
+    assert one["lift"] > two["lift"]
+    assert one["uy"] > two["uy"]
