@@ -123,7 +123,8 @@ def fsi1_values(summary: dict) -> dict:
 def fsi_section(lines, load, missing, rev) -> None:
     lines += ["## Turek–Hron FSI1 (2D, Re 20, elastic flag)", "",
               "`cases/turek-hron-fsi1`: two-way, explicit, the bar integrated in time every "
-              "0.5 ms window with mass-proportional damping (which leaves the static "
+              "0.5 ms window (generalised-α, ρ∞ = 0) with mass-proportional damping (which "
+              "leaves the static "
               "equilibrium, the steady coupled state, where it is); means over the analysis "
               "window. Reference (Turek & Hron 2006): tip uy 0.8209 mm, ux 0.0227 mm, drag "
               "14.295 N/m, lift 0.7638 N/m; target: uy, drag and lift within 10 %. The one-way "
