@@ -31,7 +31,19 @@ def _load(run: str) -> dict | None:
 def _rev(summary: dict) -> str:
     prov = summary.get("provenance", {})
     rev = str(prov.get("git_revision", "unknown"))[:10]
-    return rev + ("+dirty" if prov.get("git_dirty") else "")
+    mark = " (see provenance notes)" if prov.get("note") else ""
+    return rev + ("+dirty" if prov.get("git_dirty") else "") + mark
+
+
+def provenance_notes(lines: list[str]) -> None:
+    """Each run's ``provenance.note`` (what a +dirty run differed by), from its summary.json."""
+    rows = []
+    for path in sorted(RUNS.glob("*/summary.json")):
+        note = json.loads(path.read_text()).get("provenance", {}).get("note")
+        if note:
+            rows.append(f"- `{path.parent.name}`: {note}")
+    if rows:
+        lines += ["## Provenance notes", "", *rows, ""]
 
 
 def _pct(value) -> str:
@@ -215,6 +227,7 @@ def main() -> None:
     notes = RUNS / "notes.md"
     if notes.exists():
         lines += [notes.read_text()]
+    provenance_notes(lines)
     plot_fronts()
     (REPO / "docs" / "validation.md").write_text("\n".join(lines) + "\n")
     update_readme_summary(lines)

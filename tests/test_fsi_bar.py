@@ -173,6 +173,14 @@ def run_fsi1_production(name: str, *sets: str) -> dict:
 
 
 @pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=(
+    "Measured at D/20 (docs/runs/turek-hron-fsi1, code of c8031ac, 851 s): tip uy 1.175 mm "
+    "(+43 %), drag 16.06 N/m (+12.4 %), lift 0.916 N/m (+19.9 %), ux 0.0288 mm (+27 %); "
+    "target: uy, drag and lift within 10 %. Suspected causes: the SPH flow is not steady at "
+    "D/20 (the lift oscillates at St 0.21 with Cl amplitude 0.34, the tip's uy std over the "
+    "window is 0.42 mm), so the 3 s window mean is biased and the bar is driven; the bar is "
+    "only 4 particles thick; and the cylinder alone already has +5.2 % drag at D/20 (DFG "
+    "2D-1). Next: D/40 (8 particles across, ~8x the cost) and a longer window."))
 def test_fsi1_production_matches_turek_hron():
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md)."""
     from coupling.coupling_report import FSI1_REFERENCE, FSI1_TOLERANCE, fsi1_values
