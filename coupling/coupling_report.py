@@ -60,6 +60,11 @@ def viv_section(lines, load, missing, rev, images: Path) -> None:
         if s is None:
             lines.append(missing(name))
             continue
+        if s.get("status") != "completed" or "viv" not in s.get("metrics", {}):
+            lines.append(f"| {u_star:g} | not a result: the run {s.get('status', '?')} at t = "
+                         f"{s.get('simulated_time_s', float('nan')):.2f} s (resume it with "
+                         "--resume) | | | | |")
+            continue
         v = s["metrics"]["viv"]
         st = v["frequency_hz"] * 0.1 / s["metrics"]["inflow_speed_m_s"]
         points.append((u_star, v["amplitude_over_d"]))

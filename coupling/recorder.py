@@ -46,9 +46,14 @@ class InterfaceRecorder:
         (x − origin)·axis ≥ 0, load the structure: the pier above the bed, the flag behind its
         root (the rigid cylinder it is clamped to is not part of the structure). None keeps
         every particle.
+    reference:
+        The body's particle positions as built, (n, dim) in identity order. The lumping and
+        the structure side are decided on them, so that a resumed run, whose body has moved,
+        decides exactly as the original did. None: the current positions.
     """
 
-    def __init__(self, sim, body_id: int, surface: dict, origin, axis=None) -> None:
+    def __init__(self, sim, body_id: int, surface: dict, origin, axis=None,
+                 reference: np.ndarray | None = None) -> None:
         self.body_id = body_id
         self.dim = sim.dim
         self.origin = np.asarray(origin, dtype=float)[:3]
@@ -58,20 +63,25 @@ class InterfaceRecorder:
         index_of = np.empty(int(p.ident.max()) + 1, dtype=np.int64)
         index_of[p.ident] = np.arange(p.count)
         ident = np.asarray(surface["ident"], dtype=np.int64)
+        where = p.position[members] if reference is None else np.asarray(reference, float)
+        if where.shape != (members.shape[0], self.dim):
+            raise ValueError(f"reference must be ({members.shape[0]}, {self.dim}), got "
+                             f"{where.shape}")
+        # Row of each surface particle among the members (both in identity order).
+        member_of = np.searchsorted(p.ident[members], ident)
 
-        def on_structure(rows: np.ndarray) -> np.ndarray:
+        def on_structure(points: np.ndarray) -> np.ndarray:
             if axis is None:
-                return np.ones(rows.shape[0], dtype=bool)
-            return (pad3(p.position[rows]) - self.origin) @ np.asarray(axis, float) >= 0.0
+                return np.ones(points.shape[0], dtype=bool)
+            return (pad3(points) - self.origin) @ np.asarray(axis, float) >= 0.0
 
-        on_pier = on_structure(index_of[ident])
+        on_pier = on_structure(where[member_of])
         self.surface_ident = ident[on_pier]
-        surface_rows = index_of[self.surface_ident]
         self.normals = pad3(np.asarray(surface["normal"], dtype=float)[on_pier])
         self.areas = np.asarray(surface["area"], dtype=float)[on_pier]
         self.num_members = members.shape[0]
-        self.keep = on_structure(members)
-        _, self.lump = cKDTree(p.position[surface_rows]).query(p.position[members[self.keep]])
+        self.keep = on_structure(where)
+        _, self.lump = cKDTree(where[member_of[on_pier]]).query(where[self.keep])
         self._sum = np.zeros((self.surface_ident.shape[0], self.dim))
         self._weight = 0.0
         self._start = sim.time

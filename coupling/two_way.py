@@ -408,8 +408,14 @@ class ElasticCoupling:
         facets = self.model.facet_set("wetted_surface").gather()
         self.mapping = LoadMapping(facets.centroids, facets.areas,
                                    moment_origin=self.model.base_centre)
+        from coupling.runner import body_particle_sets
+
+        # The body as built (identity order): not the current positions, which on a resume
+        # are displaced, so that a resumed run maps exactly as the original did.
+        self.reference = body_particle_sets(case)[self.body_id].position.copy()
         self.recorder = InterfaceRecorder(sim, self.body_id, sim.body_surfaces[self.body_id],
-                                          case.structure_origin, case.interface_axis)
+                                          case.structure_origin, case.interface_axis,
+                                          self.reference)
         lateral = [self.model.facet_set(g).gather() for g in ("wetted_surface", "dry_surface")
                    if self.model.domain.has_group(g)]
         # Facet centroids, pulled inside along the normal so that the (curved, P2) mesh surely
@@ -423,8 +429,6 @@ class ElasticCoupling:
             except ValueError:
                 if pull == 0.1:
                     raise
-        members = sim.body_members(self.body_id)
-        self.reference = sim.particles.position[members].copy()
         local = pad3(self.reference) - np.asarray(case.structure_origin)
         self.above = local @ np.asarray(st.axis) >= 0.0
         self.motion_map = MotionMapping(points, local[self.above])
@@ -524,10 +528,8 @@ class ElasticCoupling:
         self.mapping_time += time.perf_counter() - clock
 
     def checkpoint_extra(self) -> dict[str, np.ndarray]:
-        s = self.solver
-        return {"coupling_elastic_u": s.u.x.array.copy(), "coupling_elastic_v": s.v.x.array.copy(),
-                "coupling_elastic_a": s.a.x.array.copy(),
-                "coupling_elastic_load": s._load.getArray().copy(),
+        arrays = {f"coupling_elastic_{k}": v for k, v in self.solver.state_arrays().items()}
+        return {**arrays,
                 "coupling_window": np.array([self._window_start, self.solver.t,
                                              self.recorder._weight]),
                 "coupling_force_sum": self.recorder._sum.copy(),
@@ -535,17 +537,12 @@ class ElasticCoupling:
 
     def restore_extra(self, sim, extra: dict) -> None:
         s = self.solver
-        for name, function in (("u", s.u), ("v", s.v), ("a", s.a)):
-            function.x.array[:] = extra[f"coupling_elastic_{name}"]
-            function.x.scatter_forward()
-        s._load.setArray(extra["coupling_elastic_load"])
+        s.set_state_arrays({k: extra[f"coupling_elastic_{k}"] for k in ("u", "v", "a", "load")})
         self._window_start, s.t, self.recorder._weight = (float(x) for x in
                                                           extra["coupling_window"])
         self.recorder._sum[:] = extra["coupling_force_sum"]
         self._u_prev = np.array(extra["coupling_body_u"])
         self._v_prev = np.array(extra["coupling_body_v"])
-        members = sim.body_members(self.body_id)
-        self.reference = sim.particles.position[members] - self._u_prev[:, : self.dim]
 
     def close(self) -> None:
         self.series.close()

@@ -661,6 +661,18 @@ class _SolverState:
         return DynamicState(self.t, self.u.vector.copy(), self.v.vector.copy(),
                             self.a.vector.copy(), self._load.copy())
 
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Copies of the local u, v, a and load values, for an on-disk checkpoint (serial)."""
+        return {"u": self.u.x.array.copy(), "v": self.v.x.array.copy(),
+                "a": self.a.x.array.copy(), "load": self._load.getArray().copy()}
+
+    def set_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """Return to :meth:`state_arrays` (the time is set separately)."""
+        for name, function in (("u", self.u), ("v", self.v), ("a", self.a)):
+            function.x.array[:] = arrays[name]
+            function.x.scatter_forward()
+        self._load.setArray(arrays["load"])
+
     def restore(self, state: DynamicState) -> None:
         """Return to a :meth:`checkpoint`."""
         self.t = state.time

@@ -17,7 +17,7 @@ from coupling.schema import ConfigError, build_section
 from coupling.structure_config import StructureConfig
 from coupling.structure_stage import _tip_probe, build_model
 from structure import analytic
-from tests.conftest import CASES, sphfsi
+from tests.conftest import CASES, assert_same_checkpoint, sphfsi
 
 BAR = {"model": "elastic", "geometry": "bar", "E": 1.4e6, "nu": 0.4, "rho": 1000.0,
        "diameter": 0.1, "length": 0.35, "thickness": 0.02, "mesh_size": 0.005,
@@ -159,6 +159,23 @@ def test_coarse_fsi1_moves_only_the_bar(fsi_coarse):
     assert np.abs(u - exact).max() < 0.1 * scale
     near_root = bar[:, 0] < x_root + 0.011
     assert np.abs(u[near_root]).max() < 0.05 * scale
+
+
+def test_coarse_fsi1_resume_is_bitwise(fsi_coarse, tmp_path):
+    """Stopped at 0.15 s and resumed to 0.3 s, the elastic two-way run ends bit for bit where
+    the uninterrupted one does: the bar's u, v, a and load, the open window and the body's
+    motion all travel in the checkpoint."""
+    full, _ = fsi_coarse
+    out = tmp_path / "resumed"
+    base = ["run", str(CASES / "turek-hron-fsi1"), "--out", str(out)]
+    sets = [a for item in COARSE_FSI if not item.startswith("time.end")
+            for a in ("--set", item)]
+    sphfsi(*base, "--force", *sets, "--set", "time.end=0.15", check=True)
+    sphfsi(*base, "--resume", *sets, "--set", "time.end=0.3", check=True)
+    assert_same_checkpoint(full / "checkpoint.h5", out / "checkpoint.h5")
+    a = np.genfromtxt(full / "structure_top_displacement.csv", delimiter=",", names=True)
+    b = np.genfromtxt(out / "structure_top_displacement.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(a["uy"], b["uy"])
 
 
 def run_fsi1_production(name: str, *sets: str) -> dict:
