@@ -225,7 +225,13 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift():
                                           "coupling.interval=0.02"))
     path = VALIDATION_OUT / "turek-hron-fsi1" / "summary.json"
     if not path.exists():
-        pytest.skip(f"no two-way run to compare with: {path} is missing")
+        pytest.skip(
+            f"no two-way run to compare with: {path} is missing (run "
+            "test_fsi1_production_matches_turek_hron first, about 15 min here). Last measured at "
+            "D/20: one-way lift 1.046 N/m and uy 0.670 mm against two-way 0.916 N/m and "
+            "1.175 mm. Target: the one-way lift and uy above the two-way ones (the rigid bar's "
+            "CFD1 lift is 1.119 N/m against FSI1's 0.764). Suspected outcome: the lift holds, uy "
+            "does not, because the two-way window mean of uy is biased by its slow drift.")
     two = fsi1_values(json.loads(path.read_text()))
     assert one["lift"] > two["lift"]
     assert one["uy"] > two["uy"]
