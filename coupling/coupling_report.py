@@ -6,8 +6,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 VIV_REDUCED_VELOCITIES = (3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
 VIV_LOCKIN_BAND = (0.4, 0.65)  # peak A/D, Prasanth & Mittal 2008 (laminar 2D, m* = 10)
+VIV_OUTSIDE_LOCKIN = 0.1  # A/D outside lock-in, the same source
+STROUHAL_RE100 = 0.165  # fixed cylinder, Re 100 (Williamson: 0.164-0.167; references §1)
 PIER_RUNS = [("pier-current-oneway", "stiff", "one-way"),
              ("pier-current-twoway", "stiff", "two-way"),
              ("pier-lockin", "flexible", "one-way"),
@@ -67,9 +71,12 @@ def viv_section(lines, load, missing, rev, images: Path) -> None:
             continue
         v = s["metrics"]["viv"]
         st = v["frequency_hz"] * 0.1 / s["metrics"]["inflow_speed_m_s"]
-        points.append((u_star, v["amplitude_over_d"]))
+        points.append((u_star, v["amplitude_over_d"], v["frequency_ratio"]))
+        wall = f"{s['wall_time_s']:.0f} s"
+        if s.get("steps_this_run", s["steps"]) < s["steps"]:
+            wall += f" (resumed: the last {s['steps_this_run']} of {s['steps']} steps)"
         lines.append(f"| {u_star:g} | {v['amplitude_over_d']:.3f} | {v['frequency_ratio']:.3f} "
-                     f"| {st:.3f} | {s['wall_time_s']:.0f} s | {rev(s)} |")
+                     f"| {st:.3f} | {wall} | {rev(s)} |")
     lines.append("")
     if points:
         import matplotlib
@@ -77,13 +84,21 @@ def viv_section(lines, load, missing, rev, images: Path) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, ax = plt.subplots(figsize=(6, 4))
-        u, a = zip(*points, strict=True)
+        fig, (ax, axf) = plt.subplots(2, 1, figsize=(6, 6.5), sharex=True)
+        u, a, f = zip(*points, strict=True)
         ax.plot(u, a, "o-", label="sphfsi (two-way)")
         ax.axhspan(*VIV_LOCKIN_BAND, color="0.85", label="lock-in band (peak A/D)")
-        ax.set_xlabel("U* = U/(fN D)")
+        ax.axhline(VIV_OUTSIDE_LOCKIN, color="0.5", ls="--", label="A/D limit outside lock-in")
         ax.set_ylabel("A/D")
-        ax.legend()
+        ax.legend(fontsize="small")
+        axf.plot(u, f, "o-", label="sphfsi: f/fN of the motion")
+        axf.axhline(1.0, color="0.5", ls="--", label="f = fN")
+        span = np.linspace(min(VIV_REDUCED_VELOCITIES), max(VIV_REDUCED_VELOCITIES), 2)
+        axf.plot(span, STROUHAL_RE100 * span, ":", color="0.3",
+                 label=f"fixed-cylinder shedding, St {STROUHAL_RE100}")
+        axf.set_xlabel("U* = U/(fN D)")
+        axf.set_ylabel("f/fN")
+        axf.legend(fontsize="small")
         fig.tight_layout()
         fig.savefig(images / "viv_amplitude.png", dpi=120)
         plt.close(fig)
