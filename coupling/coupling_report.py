@@ -50,13 +50,35 @@ def added_mass_section(lines, load, missing, rev) -> None:
               f"{b['damping_coefficient']:.3f} | {wall} | {rev(s)} |", ""]
 
 
-def viv_section(lines, load, missing, rev, images: Path) -> None:
+def viv_growth(summary: dict, run_dir: Path) -> float:
+    """``metrics.viv.amplitude_growth_rel``, or (runs made before it existed) the same
+    :func:`coupling.two_way.amplitude_growth` of the run's committed motion series over its
+    analysis window."""
+    viv = summary["metrics"]["viv"]
+    if "amplitude_growth_rel" in viv:
+        return viv["amplitude_growth_rel"]
+    from coupling.two_way import amplitude_growth
+
+    series = next((p for p in (run_dir / "structure_motion.csv",
+                               run_dir / "structure_motion.csv.gz") if p.exists()), None)
+    if series is None:
+        return float("nan")
+    data = np.genfromtxt(series, delimiter=",", names=True)
+    t0, t1 = summary["metrics"]["structure"]["analysis_window_s"]
+    inside = (data["t"] >= t0) & (data["t"] <= t1)
+    return amplitude_growth(data["t"][inside], data["u" + viv["axis"]][inside])
+
+
+def viv_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
     lines += ["## VIV of an elastically mounted cylinder, Re = 100, m* = 10, ζ = 0 (2D)", "",
               "Two-way coupling, cross-flow only (`cases/viv-re100`). Band (Prasanth & Mittal "
               "2008, laminar 2D): peak A/D 0.4–0.65 in lock-in with f/fN ≈ 1, A/D < 0.1 "
-              "outside.", "",
-              "| U* | A/D | f/fN | St of the motion | wall time | commit |",
-              "|---|---|---|---|---|---|"]
+              "outside. Growth: (A over the last quarter of the analysis window − A over the "
+              "first quarter)/A; about 0 once the response has saturated, positive while it "
+              "still grows (then A/D is below the saturated amplitude); a beating response "
+              "gives either sign.", "",
+              "| U* | A/D | growth | f/fN | St of the motion | wall time | commit |",
+              "|---|---|---|---|---|---|---|"]
     points = []
     for u_star in VIV_REDUCED_VELOCITIES:
         name = f"viv-re100-ustar-{u_star:g}"
@@ -67,7 +89,7 @@ def viv_section(lines, load, missing, rev, images: Path) -> None:
         if s.get("status") != "completed" or "viv" not in s.get("metrics", {}):
             lines.append(f"| {u_star:g} | not a result: the run {s.get('status', '?')} at t = "
                          f"{s.get('simulated_time_s', float('nan')):.2f} s (resume it with "
-                         "--resume) | | | | |")
+                         "--resume) | | | | | |")
             continue
         v = s["metrics"]["viv"]
         st = v["frequency_hz"] * 0.1 / s["metrics"]["inflow_speed_m_s"]
@@ -75,7 +97,9 @@ def viv_section(lines, load, missing, rev, images: Path) -> None:
         wall = f"{s['wall_time_s']:.0f} s"
         if s.get("steps_this_run", s["steps"]) < s["steps"]:
             wall += f" (resumed: the last {s['steps_this_run']} of {s['steps']} steps)"
-        lines.append(f"| {u_star:g} | {v['amplitude_over_d']:.3f} | {v['frequency_ratio']:.3f} "
+        growth = viv_growth(s, runs / name)
+        lines.append(f"| {u_star:g} | {v['amplitude_over_d']:.3f} | {growth:+.2f} | "
+                     f"{v['frequency_ratio']:.3f} "
                      f"| {st:.3f} | {wall} | {rev(s)} |")
     lines.append("")
     if points:
@@ -170,8 +194,8 @@ def fsi_section(lines, load, missing, rev) -> None:
     lines.append("")
 
 
-def coupling_sections(lines, load, missing, rev, images: Path) -> None:
+def coupling_sections(lines, load, missing, rev, images: Path, runs: Path) -> None:
     added_mass_section(lines, load, missing, rev)
-    viv_section(lines, load, missing, rev, images)
+    viv_section(lines, load, missing, rev, images, runs)
     pier_section(lines, load, missing, rev)
     fsi_section(lines, load, missing, rev)

@@ -312,6 +312,7 @@ def response_metrics(case: CaseConfig, motion_csv: Path, diameter: float, info: 
         frequency, quality = dominant_frequency(t, u[:, axis], (t0, t1))
         out["viv"] = {
             "amplitude_over_d": peak_amplitude(y) / diameter,
+            "amplitude_growth_rel": amplitude_growth(t[inside], y),
             "max_amplitude_over_d": float(np.max(np.abs(y - y.mean()))) / diameter
             if y.size else math.nan,
             "frequency_hz": frequency,
@@ -325,16 +326,42 @@ def response_metrics(case: CaseConfig, motion_csv: Path, diameter: float, info: 
     return out
 
 
+def _peaks(c: np.ndarray) -> np.ndarray:
+    """|c| at the local maxima above zero and the local minima below it."""
+    inner = c[1:-1]
+    maxima = inner[(inner > c[:-2]) & (inner >= c[2:]) & (inner > 0.0)]
+    minima = inner[(inner < c[:-2]) & (inner <= c[2:]) & (inner < 0.0)]
+    return np.abs(np.concatenate([maxima, minima]))
+
+
 def peak_amplitude(y: np.ndarray) -> float:
     """The mean of |peaks| of y − mean(y): local maxima above and minima below the mean."""
     if y.size < 3:
         return math.nan
-    c = y - y.mean()
-    inner = c[1:-1]
-    maxima = inner[(inner > c[:-2]) & (inner >= c[2:]) & (inner > 0.0)]
-    minima = inner[(inner < c[:-2]) & (inner <= c[2:]) & (inner < 0.0)]
-    peaks = np.abs(np.concatenate([maxima, minima]))
+    peaks = _peaks(y - y.mean())
     return float(peaks.mean()) if peaks.size else 0.0
+
+
+def amplitude_growth(t: np.ndarray, y: np.ndarray) -> float:
+    """(A_last − A_first)/A of an oscillation y(t) over its whole span.
+
+    A is :func:`peak_amplitude`; A_first and A_last are the same mean of |peaks| of
+    y − mean(y) (the mean over the whole span, so that a quarter holding a fraction of a cycle
+    is not re-centred) over the first and the last quarter of the time span. About 0 for a
+    saturated response; a positive value says the response is still growing, so that A over the
+    span underestimates the saturated amplitude. For an envelope 1 + g t over [0, T] it is
+    (3gT/4)/(1 + gT/2). NaN when a quarter holds no peak.
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if y.size < 3:
+        return math.nan
+    c = y - y.mean()
+    quarter = (t[-1] - t[0]) / 4.0
+    first, last = _peaks(c[t <= t[0] + quarter]), _peaks(c[t >= t[-1] - quarter])
+    whole = _peaks(c)
+    if not (first.size and last.size and whole.size) or whole.mean() == 0.0:
+        return math.nan
+    return float((last.mean() - first.mean()) / whole.mean())
 
 
 def spring_one_way(case: CaseConfig, out_dir: Path) -> dict:

@@ -223,7 +223,7 @@ def main() -> None:
     structure_section(lines)
     from coupling.coupling_report import coupling_sections
 
-    coupling_sections(lines, _load, _missing, _rev, IMAGES)
+    coupling_sections(lines, _load, _missing, _rev, IMAGES, RUNS)
     notes = RUNS / "notes.md"
     if notes.exists():
         lines += [notes.read_text()]

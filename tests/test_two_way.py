@@ -17,7 +17,7 @@ import pytest
 
 from coupling.config import load_case
 from coupling.output import read_checkpoint
-from coupling.two_way import peak_amplitude, spring_parameters
+from coupling.two_way import amplitude_growth, peak_amplitude, spring_parameters
 from structure.rigid import SpringMassDamper, SpringParameters
 from tests.conftest import CASES, assert_same_checkpoint, sphfsi
 
@@ -72,6 +72,17 @@ def test_peak_amplitude_of_a_sine():
         0.02, rel=1e-4)
 
 
+def test_amplitude_growth_of_a_growing_and_a_steady_sine():
+    """Envelope 1 + g t over [0, T]: the first and last quarters average 1 + gT/8 and
+    1 + 7gT/8, the whole span 1 + gT/2, so the growth is (3gT/4)/(1 + gT/2)."""
+    t = np.linspace(0.0, 4.0, 40001)
+    wave = np.sin(2 * math.pi * 10.0 * t)
+    g = 0.1
+    assert amplitude_growth(t, (1 + g * t) * wave) == pytest.approx(
+        0.75 * g * 4.0 / (1 + 0.5 * g * 4.0), rel=1e-2)
+    assert abs(amplitude_growth(t, 0.3 + 0.02 * wave)) < 1e-3
+
+
 COARSE_VIV = ["fluid.dp=0.0125", "geometry.tank_size=[1.2,0.8]", "geometry.water_size=[1.2,0.8]",
               "bodies.cylinder.center=[0.4,0.4]", "metrics.analysis_window=[0.2,0.4]",
               "structure.reduced_velocity=4.0"]
@@ -97,7 +108,7 @@ def test_coarse_viv_moves_the_particles_with_the_spring(viv_coarse):
     metrics = summary["metrics"]
     assert metrics["coupling"]["mode"] == "two-way"
     assert metrics["coupling"]["windows"] == summary["steps"]
-    for key in ("amplitude_over_d", "frequency_ratio", "reduced_velocity"):
+    for key in ("amplitude_over_d", "amplitude_growth_rel", "frequency_ratio", "reduced_velocity"):
         assert key in metrics["viv"]
     assert metrics["viv"]["reduced_velocity"] == pytest.approx(4.0)
     motion = np.genfromtxt(out / "structure_motion.csv", delimiter=",", names=True)
