@@ -211,29 +211,36 @@ def test_viv_sweep_production(u_star):
 @pytest.mark.validate
 def test_viv_lockin_band():
     """Prasanth & Mittal 2008 (m* = 10, Re 100, laminar 2D): the peak A/D inside lock-in lies
-    in 0.4–0.65 with f/fN close to 1; at U* = 3 and 8, outside lock-in, A/D < 0.1."""
+    in 0.4–0.65 with f/fN close to 1; at U* = 3 and 8, outside lock-in, A/D < 0.1. The peak
+    must also have saturated within the analysis window (growth below 0.1), or its A/D is
+    only a lower bound."""
+    from coupling.coupling_report import viv_growth
     from tests.test_validation_flow import VALIDATION_OUT
 
-    viv, missing = {}, []
+    viv, growth, missing = {}, {}, []
     for u_star in (3.0, 4.0, 5.0, 6.0, 7.0, 8.0):
-        path = VALIDATION_OUT / f"viv-re100-ustar-{u_star:g}" / "summary.json"
-        if path.exists():
-            viv[u_star] = json.loads(path.read_text())["metrics"]["viv"]
+        run = VALIDATION_OUT / f"viv-re100-ustar-{u_star:g}"
+        if (run / "summary.json").exists():
+            summary = json.loads((run / "summary.json").read_text())
+            viv[u_star], growth[u_star] = summary["metrics"]["viv"], viv_growth(summary, run)
         else:
             missing.append(u_star)
     if missing:
-        measured = "; ".join(f"U* = {u:g}: A/D {v['amplitude_over_d']:.3f}, f/fN "
-                             f"{v['frequency_ratio']:.3f}" for u, v in viv.items()) or "none"
+        measured = "; ".join(f"U* = {u:g}: A/D {v['amplitude_over_d']:.3f} (growth "
+                             f"{growth[u]:+.2f}), f/fN {v['frequency_ratio']:.3f}"
+                             for u, v in viv.items()) or "none"
         pytest.skip(
             f"sweep incomplete: no run at U* = {', '.join(f'{u:g}' for u in missing)} (run "
-            "test_viv_sweep_production, about 45 min per U* here). Measured so far: "
+            "test_viv_sweep_production, about 42 min per U* here). Measured so far: "
             f"{measured}. Target: peak A/D 0.4-0.65 with f/fN within 0.15 of 1, A/D < 0.1 at "
-            "U* = 3 and 8. Suspected outcome: lock-in shifted to U* near 1/St = 6.8 and the "
-            "peak short of the band, since the fixed cylinder at D/20 sheds like Re 60-70 "
-            "(St 0.147, Cl 0.142 at Re 100).")
+            "U* = 3 and 8. Outlook from U* = 5-7 (code of 9004044 and earlier): lock-in at U* = 6 "
+            "(A/D 0.445, f/fN 0.993, saturated: growth +0.07) is in the band; U* = 7 is locked "
+            "(f/fN 1.008) but still growing at 12 s (A/D 0.280, growth +0.17), so a longer "
+            "run there could move the peak.")
     peak = max(viv, key=lambda u: viv[u]["amplitude_over_d"])
     assert 0.4 <= viv[peak]["amplitude_over_d"] <= 0.65
     assert viv[peak]["frequency_ratio"] == pytest.approx(1.0, abs=0.15)
+    assert growth[peak] < 0.1, f"the peak at U* = {peak:g} has not saturated"
     assert viv[3.0]["amplitude_over_d"] < 0.1 and viv[8.0]["amplitude_over_d"] < 0.1
 
 
