@@ -29,6 +29,14 @@ def loaded_runs(lines: list[str], load, missing, names):
         yield name, s
 
 
+def wall_time(summary: dict) -> str:
+    """The run's wall time, saying which part of the steps it covers when it was resumed."""
+    wall = f"{summary['wall_time_s']:.0f} s"
+    if summary.get("steps_this_run", summary["steps"]) < summary["steps"]:
+        wall += f" (resumed: the last {summary['steps_this_run']} of {summary['steps']} steps)"
+    return wall
+
+
 def added_mass_section(lines, load, missing, rev) -> None:
     lines += ["## Added mass of a cylinder oscillating in still water (2D)", "",
               "Prescribed x = A sin(2πt/T) after a one-period ramp, KC = 0.63, β = D²/(νT) = "
@@ -43,9 +51,7 @@ def added_mass_section(lines, load, missing, rev) -> None:
     b = s["metrics"]["bodies"]["cylinder"]
     per_d = 0.1 / s["config"]["fluid"]["dp"]
     ca = b["added_mass_coefficient"]
-    wall = f"{s['wall_time_s']:.0f} s"
-    if s.get("steps_this_run", s["steps"]) < s["steps"]:
-        wall += f" (resumed: the last {s['steps_this_run']} of {s['steps']} steps)"
+    wall = wall_time(s)
     lines += [f"| oscillating-cylinder | {per_d:.0f} | {ca:.3f} | {100 * (ca - 1):+.1f} % | "
               f"{b['damping_coefficient']:.3f} | {wall} | {rev(s)} |", ""]
 
@@ -94,9 +100,7 @@ def viv_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
         v = s["metrics"]["viv"]
         st = v["frequency_hz"] * 0.1 / s["metrics"]["inflow_speed_m_s"]
         points.append((u_star, v["amplitude_over_d"], v["frequency_ratio"]))
-        wall = f"{s['wall_time_s']:.0f} s"
-        if s.get("steps_this_run", s["steps"]) < s["steps"]:
-            wall += f" (resumed: the last {s['steps_this_run']} of {s['steps']} steps)"
+        wall = wall_time(s)
         growth = viv_growth(s, runs / name)
         lines.append(f"| {u_star:g} | {v['amplitude_over_d']:.3f} | {growth:+.2f} | "
                      f"{v['frequency_ratio']:.3f} "
