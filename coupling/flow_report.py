@@ -179,8 +179,12 @@ def plot_currents(runs: Path, images: Path) -> bool:
     import matplotlib.pyplot as plt
 
     series = []
-    for run in CURRENTS:
-        path = runs / run / "forces_cylinder.csv"
+    for run in CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]:
+        summary = runs / run / "summary.json"
+        if not summary.exists():
+            continue
+        body = next(iter(json.loads(summary.read_text())["metrics"]["bodies"]))
+        path = runs / run / f"forces_{body}.csv"
         if path.exists():
             series.append((run, np.genfromtxt(path, delimiter=",", names=True)))
     if not series:
