@@ -233,12 +233,9 @@ def test_viv_lockin_band():
             f"sweep incomplete: no run at U* = {', '.join(f'{u:g}' for u in missing)} (run "
             "test_viv_sweep_production, about 42 min per U* here). Measured so far: "
             f"{measured}. Target: peak A/D 0.4-0.65 with f/fN within 0.15 of 1, A/D < 0.1 at "
-            "U* = 3 and 8. Outlook from U* = 5-8 (code of 02f5547 and earlier): lock-in at "
-            "U* = 6 (A/D 0.445, f/fN 0.993, saturated: growth +0.07) is in the band and the "
-            "peak; U* = 7 is locked (f/fN 1.008) and, extended to 20 s since it still grew at "
-            "12 s, saturates at A/D 0.335 (16-20 s); U* = 8 is outside lock-in (A/D 0.020, its "
-            "start-up transient decaying) as required; U* = 3 and 4, below U* = 5's A/D "
-            "0.065, are expected to stay under 0.1 but are not run.")
+            "U* = 3 and 8. Last full sweep (code of f33da28 and earlier, committed in "
+            "docs/runs): U* = 3 A/D 0.003, 4 0.007, 5 0.065, 6 0.445 (the peak: f/fN 0.993, "
+            "growth +0.07), 7 0.335 (20 s run), 8 0.020; the test passed on it.")
     peak = max(viv, key=lambda u: viv[u]["amplitude_over_d"])
     assert 0.4 <= viv[peak]["amplitude_over_d"] <= 0.65
     assert viv[peak]["frequency_ratio"] == pytest.approx(1.0, abs=0.15)
