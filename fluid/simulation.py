@@ -542,6 +542,13 @@ class Simulation:
                     f"{courant:.3g} (last dt = {self.last_dt:.3g} s, h/c0 = {s.h / s.c0:.3g} s; "
                     f"keep it below about 0.4) with time.cfl = {s.cfl:g} (stable up to about "
                     f"{MAX_STABLE_CFL:g}): lower time.cfl or time.dt")
+        entered = self.fluid_inside_bodies()
+        if entered:
+            body, count = max(entered.items(), key=lambda item: item[1])
+            return (f"{count} fluid particle(s) got inside body {body} (more than dp/2 behind "
+                    "its surface particles), so its wall is too thin or too coarse for the "
+                    "flow: refine fluid.dp (at least 8 particles across a cylinder), add "
+                    "layers to the body, or lower the speed")
         u_max = max(self.healthy_max_speed, s.reference_speed)
         if u_max > 0.1 * s.c0:
             return (f"c0 below 10·U_max (U_max = {u_max:.3g} m/s, the larger of the expected "
@@ -549,6 +556,37 @@ class Simulation:
                     "fluid.c0 or fluid.c0_factor")
         return ("too little dissipation or a bad initial state: lower time.cfl, raise "
                 "fluid.alpha, enable fluid.density_diffusion, or check the geometry")
+
+    def fluid_inside_bodies(self) -> dict[int, int]:
+        """Per body (index in :attr:`body_surfaces`), how many fluid particles lie more than
+        dp/2 behind the nearest of its surface particles, (x − x_s)·n_s < −dp/2 with n_s the
+        outward normal: fluid that has leaked through the body's wall. Only bodies with leaks
+        are listed. Brute force over the fluid in each body's bounding box; it is run only
+        when a run has failed."""
+        p = self.particles
+        dim, dp = self.dim, self.scheme.dp
+        fluid = np.flatnonzero(p.kind == FLUID)
+        sorter = np.argsort(p.ident)
+        entered = {}
+        for body, surface in enumerate(self.body_surfaces):
+            slots = np.searchsorted(p.ident, surface["ident"], sorter=sorter)
+            index = sorter[np.minimum(slots, sorter.size - 1)]
+            if not np.array_equal(p.ident[index], surface["ident"]):
+                continue  # a body built outside this simulation's particle set
+            xs, normal = p.position[index, :dim], surface["normal"][:, :dim]
+            lo, hi = xs.min(axis=0) - dp, xs.max(axis=0) + dp
+            near = fluid[np.all((p.position[fluid, :dim] > lo) & (p.position[fluid, :dim] < hi),
+                                axis=1)]
+            count = 0
+            for start in range(0, near.size, 256):
+                x = p.position[near[start:start + 256], :dim]
+                d2 = np.sum((x[:, None, :] - xs[None, :, :]) ** 2, axis=2)
+                nearest = np.argmin(d2, axis=1)
+                depth = np.sum((x - xs[nearest]) * normal[nearest], axis=1)
+                count += int(np.count_nonzero(depth < -0.5 * dp))
+            if count:
+                entered[body] = count
+        return entered
 
     def _raise_unstable(self, index: int, what: str) -> None:
         p = self.particles

@@ -15,7 +15,7 @@ from fluid.geometry import lattice
 from fluid.particles import FLUID, Particles
 from fluid.simulation import SchemeParameters, Simulation, shift_particles
 
-from .conftest import assert_same_checkpoint, sphfsi
+from .conftest import CASES, assert_same_checkpoint, sphfsi
 
 
 def _periodic_box(n: int, dp: float, velocity, *, viscosity="laminar", shifting="none",
@@ -285,3 +285,24 @@ def test_open_boundary_run_resumes_bitwise(tmp_path):
     a_attrs, b_attrs = assert_same_checkpoint(straight / "checkpoint.h5",
                                               resumed / "checkpoint.h5")
     assert a_attrs["open_mass_in"] == b_attrs["open_mass_in"]
+
+
+def test_fluid_inside_a_body_is_named_as_the_likely_cause():
+    """A fluid particle that has leaked through a cylinder's wall (the 3D pier at D/5 did
+    this before its density guard fired, when the guard still blamed c0) is found and is
+    named as the likely cause; the body as built holds no fluid."""
+    from coupling.config import load_case
+    from coupling.runner import build_simulation
+
+    cfg = load_case(CASES / "cylinder-re20",
+                    ["fluid.dp=0.0125", "geometry.tank_size=[1.0,0.5]",
+                     "geometry.water_size=[1.0,0.5]", "bodies.cylinder.center=[0.4,0.25]"])
+    sim = build_simulation(cfg)
+    assert sim.fluid_inside_bodies() == {}
+    assert "got inside body" not in sim.likely_cause()
+    p = sim.particles
+    fluid = np.flatnonzero(p.kind == FLUID)
+    near = fluid[np.argmin(np.hypot(p.position[fluid, 0] - 0.4, p.position[fluid, 1] - 0.25))]
+    p.position[near, :2] = [0.4, 0.25]  # the cylinder's centre
+    assert sim.fluid_inside_bodies() == {0: 1}
+    assert "1 fluid particle(s) got inside body 0" in sim.likely_cause()
