@@ -149,7 +149,7 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
               "below one particle, so separation is set by the resolution and the SPS model, "
               "not by the physics; the nearest band is the subcritical Cd of about 1.0–1.2 "
               "(a 3D turbulent wake, which a 2D run cannot have).", "",
-              "| run | Re | U (m/s) | mean Cd | Cl amplitude | lift amplitude (N/m) | St | "
+              "| run | Re | U (m/s) | mean Cd | Cl amplitude | lift amplitude (N/m in 2D, N in 3D) | St | "
               "wall time | commit |", "|---|---|---|---|---|---|---|---|---|"]
     rows = []
     for run in CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]:
@@ -167,12 +167,15 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
             f"{_num(b.get('fy_amplitude_n'), '.4g')} | {_num(b.get('strouhal'))} | "
             f"{s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")
-    if plot_currents(runs, images):
-        lines += ["![lift coefficient histories](img/current_lift_histories.png)", "",
-                  "![lift force against Re](img/current_lift_against_re.png)", ""]
+    alt = {"current_lift_histories.png": "lift coefficient histories",
+           "current_lift_against_re.png": "lift force against Re"}
+    for image in plot_currents(runs, images):
+        lines += [f"![{alt[image]}](img/{image})", ""]
 
 
-def plot_currents(runs: Path, images: Path) -> bool:
+def plot_currents(runs: Path, images: Path) -> list[str]:
+    """The Figs. 11-12 lift histories (2D and 3D runs) and, from the 2D runs, the Fig. 13 lift
+    against Re; the names of the images written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -188,7 +191,7 @@ def plot_currents(runs: Path, images: Path) -> bool:
         if path.exists():
             series.append((run, np.genfromtxt(path, delimiter=",", names=True)))
     if not series:
-        return False
+        return []
     images.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(len(series), 1, figsize=(7, 2.2 * len(series)), squeeze=False)
     for ax, (run, data) in zip(axes[:, 0], series, strict=True):
@@ -206,17 +209,18 @@ def plot_currents(runs: Path, images: Path) -> bool:
             s = json.loads(path.read_text())
             b = s["metrics"]["bodies"]["cylinder"]
             points.append((s["metrics"]["reynolds"], b["fy_amplitude_n"]))
+    if not points:
+        return ["current_lift_histories.png"]
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    if points:
-        re, lift = np.array(points).T
-        ax.loglog(re, lift, "o-")
+    re, lift = np.array(points).T
+    ax.loglog(re, lift, "o-")
     ax.set_xlabel("Re")
     ax.set_ylabel("lift amplitude (N per metre of cylinder)")
     ax.set_title("Lift force against Re (the paper's Fig. 13), 2D")
     fig.tight_layout()
     fig.savefig(images / "current_lift_against_re.png", dpi=110)
     plt.close(fig)
-    return True
+    return ["current_lift_histories.png", "current_lift_against_re.png"]
 
 
 def extremes_section(lines: list[str], load, missing, rev) -> None:
