@@ -149,8 +149,9 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
               "below one particle, so separation is set by the resolution and the SPS model, "
               "not by the physics; the nearest band is the subcritical Cd of about 1.0–1.2 "
               "(a 3D turbulent wake, which a 2D run cannot have).", "",
-              "| run | Re | U (m/s) | mean Cd | Cl amplitude | lift amplitude (N/m in 2D, N in 3D) | St | "
-              "wall time | commit |", "|---|---|---|---|---|---|---|---|---|"]
+              "| run | Re | U (m/s) | mean Cd | Cl amplitude | "
+              "lift amplitude (N/m in 2D, N in 3D) | St | wall time | commit |",
+              "|---|---|---|---|---|---|---|---|---|"]
     rows = []
     for run in CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]:
         s = load(run)
