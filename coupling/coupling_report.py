@@ -16,9 +16,6 @@ PIER_RUNS = [("pier-current-oneway", "stiff", "one-way"),
              ("pier-current-twoway", "stiff", "two-way"),
              ("pier-lockin", "flexible", "one-way"),
              ("pier-lockin-twoway", "flexible", "two-way")]
-#: Coarser runs of the same piers (``<run>-d-over-dp-<N>``), shown when present: a first
-#: look at the comparison where the production runs do not exist yet.
-PIER_COARSE_D_OVER_DP = (5,)
 
 
 def loaded_runs(lines: list[str], load, missing, names):
@@ -142,36 +139,30 @@ def pier_section(lines, load, missing, rev) -> None:
               "and a flexible one near lock-in (`cases/pier-lockin`), each one-way (dynamic "
               "over the stored history) and two-way (`--set coupling.mode=two-way`, the same "
               "window and Newmark step). Target: the stiff pier's two-way tip response within "
-              "2 % of one-way; the flexible one differs measurably. Runs at a coarser D/dp "
-              "than the cases' own are listed after the production ones when they exist; they "
-              "are not the validation.", "",
+              "2 % of one-way; the flexible one differs measurably.", "",
               "| run | pier | mode | D/dp | tip max (m) | tip rms (m) | force mismatch | "
               "fluid s | structure s | mapping s | commit |",
               "|---|---|---|---|---|---|---|---|---|---|---|"]
     kinds = {name: (pier, mode) for name, pier, mode in PIER_RUNS}
-    coarse = {f"{name}-d-over-dp-{per_d}": kind for name, kind in kinds.items()
-              for per_d in PIER_COARSE_D_OVER_DP}
     rms = {}
-    for name, s in [*loaded_runs(lines, load, missing, kinds),
-                    *((n, s) for n in coarse if (s := load(n)) is not None)]:
-        pier, mode = kinds.get(name) or coarse[name]
+    for name, s in loaded_runs(lines, load, missing, kinds):
+        pier, mode = kinds[name]
         st, c = s["metrics"]["structure"], s["metrics"]["coupling"]
         t = c["time_s"]
         per_d = s["config"]["structure"]["diameter"] / s["config"]["fluid"]["dp"]
-        rms[pier, round(per_d), mode] = st["tip_displacement_rms_m"]
+        rms[pier, mode] = st["tip_displacement_rms_m"]
         lines.append(
             f"| {name} | {pier} | {mode} | {per_d:.0f} | {st['tip_displacement_max_m']:.4g} | "
             f"{st['tip_displacement_rms_m']:.4g} | {c['max_force_mismatch_rel']:.1e} | "
             f"{t.get('fluid') or 0:.0f} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
     lines.append("")
-    pairs = sorted({(pier, per_d) for pier, per_d, _ in rms
-                    if (pier, per_d, "one-way") in rms and (pier, per_d, "two-way") in rms})
+    targets = {"stiff": "within 2 % of 1", "flexible": "differs from 1 by more than 10 %"}
+    pairs = [pier for pier in targets if (pier, "one-way") in rms and (pier, "two-way") in rms]
     if pairs:
-        lines += ["| pier | D/dp | two-way / one-way tip rms | target |", "|---|---|---|---|"]
-        for pier, per_d in pairs:
-            ratio = rms[pier, per_d, "two-way"] / rms[pier, per_d, "one-way"]
-            target = "within 2 % of 1" if pier == "stiff" else "differs by more than 10 %"
-            lines.append(f"| {pier} | {per_d} | {ratio:.3f} | {target} |")
+        lines += ["| pier | two-way / one-way tip rms | target |", "|---|---|---|"]
+        for pier in pairs:
+            ratio = rms[pier, "two-way"] / rms[pier, "one-way"]
+            lines.append(f"| {pier} | {ratio:.3f} | {targets[pier]} |")
         lines.append("")
 
 

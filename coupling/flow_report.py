@@ -20,6 +20,8 @@ BANDS = {
 }
 RE100_REFERENCE = {"cd_mean": 1.355, "strouhal": 0.1675}  # band centres
 CURRENTS = ["current-re214", "current-re1e4", "current-re5e4", "current-re1e5"]
+#: the 2D Table 3 runs, then the 3D ones (no resolved 3D run at Re 214)
+CURRENT_RUNS = CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]
 EXTREMES = ["c0-5U", "cfl-0.5", "cfl-1.0", "cfl-1.5", "re1e5-no-turbulence", "re1e5-sps",
             "cylinder-5-particles"]
 
@@ -153,7 +155,7 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
               "lift amplitude (N/m in 2D, N in 3D) | St | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|"]
     rows = []
-    for run in CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]:
+    for run in CURRENT_RUNS:
         s = load(run)
         if s is None:
             lines.append(missing(run))
@@ -182,15 +184,18 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    series = []
-    for run in CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]:
+    series, points = [], []
+    for run in CURRENT_RUNS:
         summary = runs / run / "summary.json"
         if not summary.exists():
             continue
-        body = next(iter(json.loads(summary.read_text())["metrics"]["bodies"]))
+        metrics = json.loads(summary.read_text())["metrics"]
+        body = next(iter(metrics["bodies"]))
         path = runs / run / f"forces_{body}.csv"
         if path.exists():
             series.append((run, np.genfromtxt(path, delimiter=",", names=True)))
+        if run in CURRENTS:
+            points.append((metrics["reynolds"], metrics["bodies"][body]["fy_amplitude_n"]))
     if not series:
         return []
     images.mkdir(parents=True, exist_ok=True)
@@ -203,13 +208,6 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(images / "current_lift_histories.png", dpi=110)
     plt.close(fig)
-    points = []
-    for run in CURRENTS:
-        path = runs / run / "summary.json"
-        if path.exists():
-            s = json.loads(path.read_text())
-            b = s["metrics"]["bodies"]["cylinder"]
-            points.append((s["metrics"]["reynolds"], b["fy_amplitude_n"]))
     if not points:
         return ["current_lift_histories.png"]
     fig, ax = plt.subplots(figsize=(5.5, 4))

@@ -558,21 +558,18 @@ class Simulation:
                 "fluid.alpha, enable fluid.density_diffusion, or check the geometry")
 
     def fluid_inside_bodies(self) -> dict[int, int]:
-        """Per body (index in :attr:`body_surfaces`), how many fluid particles lie more than
-        dp/2 behind the nearest of its surface particles, (x − x_s)·n_s < −dp/2 with n_s the
-        outward normal: fluid that has leaked through the body's wall. Only bodies with leaks
-        are listed. Brute force over the fluid in each body's bounding box; it is run only
-        when a run has failed."""
+        """Per body (its body id, the index in :attr:`body_surfaces`), how many fluid particles
+        lie more than dp/2 behind the nearest of its surface particles, (x − x_s)·n_s < −dp/2
+        with n_s the outward normal: fluid that has leaked through the body's wall. Only
+        bodies with leaks are listed. Brute force over the fluid in each body's bounding box;
+        it is run only when a run has failed."""
         p = self.particles
         dim, dp = self.dim, self.scheme.dp
         fluid = np.flatnonzero(p.kind == FLUID)
-        sorter = np.argsort(p.ident)
         entered = {}
         for body, surface in enumerate(self.body_surfaces):
-            slots = np.searchsorted(p.ident, surface["ident"], sorter=sorter)
-            index = sorter[np.minimum(slots, sorter.size - 1)]
-            if not np.array_equal(p.ident[index], surface["ident"]):
-                continue  # a body built outside this simulation's particle set
+            members = self.body_members(body)
+            index = members[np.searchsorted(p.ident[members], surface["ident"])]
             xs, normal = p.position[index, :dim], surface["normal"][:, :dim]
             lo, hi = xs.min(axis=0) - dp, xs.max(axis=0) + dp
             near = fluid[np.all((p.position[fluid, :dim] > lo) & (p.position[fluid, :dim] < hi),
