@@ -133,16 +133,50 @@ def viv_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
         lines += ["![VIV amplitude against U*](img/viv_amplitude.png)", ""]
 
 
-def pier_section(lines, load, missing, rev) -> None:
+def plot_pier_tip(images: Path, runs: Path, names: dict) -> list[str]:
+    """Tip displacement against time of each pier run (the paper's Figs. 9-10 show the
+    deformation and shear stress of its pier; these are the time histories behind them), one
+    panel per pier, one-way and two-way overlaid. Returns the Markdown image lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = {}
+    for name, (pier, mode) in names.items():
+        path = runs / name / "structure_top_displacement.csv"
+        if path.exists():
+            series.setdefault(pier, []).append(
+                (mode, np.genfromtxt(path, delimiter=",", names=True)))
+    out = []
+    for pier, curves in series.items():
+        fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        for mode, data in curves:
+            for ax, key in zip(axes, ("ux", "uy"), strict=True):
+                ax.plot(data["t"], 1e3 * data[key], lw=0.8, label=mode)
+        axes[0].set_ylabel("tip ux, in-line (mm)")
+        axes[1].set_ylabel("tip uy, cross-flow (mm)")
+        axes[1].set_xlabel("t (s)")
+        axes[0].legend(fontsize="small")
+        fig.suptitle(f"{pier} pier: tip displacement")
+        fig.tight_layout()
+        fig.savefig(images / f"pier_tip_{pier}.png", dpi=120)
+        plt.close(fig)
+        out += [f"![{pier} pier tip displacement](img/pier_tip_{pier}.png)", ""]
+    return out
+
+
+def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
     lines += ["## One-way against two-way on the 3D pier", "",
               "The same current on a stiff pier (`cases/pier-current-oneway`, fN ≫ shedding) "
               "and a flexible one near lock-in (`cases/pier-lockin`), each one-way (dynamic "
               "over the stored history) and two-way (`--set coupling.mode=two-way`, the same "
-              "window and Newmark step). Target: the stiff pier's two-way tip response within "
+              "window and time integrator). Target: the stiff pier's two-way tip response within "
               "2 % of one-way; the flexible one differs measurably.", "",
-              "| run | pier | mode | D/dp | tip max (m) | tip rms (m) | force mismatch | "
-              "fluid s | structure s | mapping s | commit |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| run | pier | mode | D/dp | tip max (m) | tip rms (m) | peak shear (Pa) | "
+              "peak von Mises (Pa) | force mismatch | fluid s | structure s | mapping s | "
+              "commit |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     kinds = {name: (pier, mode) for name, pier, mode in PIER_RUNS}
     rms = {}
     for name, s in loaded_runs(lines, load, missing, kinds):
@@ -153,7 +187,8 @@ def pier_section(lines, load, missing, rev) -> None:
         rms[pier, mode] = st["tip_displacement_rms_m"]
         lines.append(
             f"| {name} | {pier} | {mode} | {per_d:.0f} | {st['tip_displacement_max_m']:.4g} | "
-            f"{st['tip_displacement_rms_m']:.4g} | {c['max_force_mismatch_rel']:.1e} | "
+            f"{st['tip_displacement_rms_m']:.4g} | {st['max_shear_stress_Pa']:.4g} | "
+            f"{st['max_von_mises_Pa']:.4g} | {c['max_force_mismatch_rel']:.1e} | "
             f"{t.get('fluid') or 0:.0f} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
     lines.append("")
     targets = {"stiff": "within 2 % of 1", "flexible": "differs from 1 by more than 10 %"}
@@ -164,6 +199,7 @@ def pier_section(lines, load, missing, rev) -> None:
             ratio = rms[pier, "two-way"] / rms[pier, "one-way"]
             lines.append(f"| {pier} | {ratio:.3f} | {targets[pier]} |")
         lines.append("")
+    lines += plot_pier_tip(images, runs, kinds)
 
 
 #: Turek & Hron (2006) FSI1 (../shared/references/README.md §5): tip point A displacement (m)
@@ -213,5 +249,5 @@ def fsi_section(lines, load, missing, rev) -> None:
 def coupling_sections(lines, load, missing, rev, images: Path, runs: Path) -> None:
     added_mass_section(lines, load, missing, rev)
     viv_section(lines, load, missing, rev, images, runs)
-    pier_section(lines, load, missing, rev)
+    pier_section(lines, load, missing, rev, images, runs)
     fsi_section(lines, load, missing, rev)

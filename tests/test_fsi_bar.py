@@ -197,7 +197,14 @@ def run_fsi1_production(name: str, *sets: str) -> dict:
     "D/20 (the lift oscillates at St 0.21 with Cl amplitude 0.34, the tip's uy std over the "
     "window is 0.42 mm), so the 3 s window mean is biased and the bar is driven; the bar is "
     "only 4 particles thick; and the cylinder alone already has +5.2 % drag at D/20 (DFG "
-    "2D-1). Next: D/40 (8 particles across, ~8x the cost) and a longer window."))
+    "2D-1). The bar's own load is the delicate part: in the one-way run (rigid bar in the "
+    "flow, docs/runs/turek-hron-fsi1-oneway/structure_base_reaction.csv) the lift on the bar "
+    "alone averages 0.89, 0.80 and 0.56 N/m over 3-6, 6-9 and 9-12 s (std 0.6 N/m, 0.25 s "
+    "means from 0.16 to 1.01) and its moment about the root 0.108, 0.112 and 0.046 N m/m, so "
+    "the flow on the bar has not settled by 12 s and uy follows it (one-way window means 2.5, "
+    "2.8 and 0.67 mm). That lift is a mean pressure difference of only 1.6-2.5 Pa "
+    "across the 0.35 m bar (ρ Ū² = 40 Pa). "
+    "Next: D/40 (8 particles across, ~8x the cost) and a longer run and window."))
 def test_fsi1_production_matches_turek_hron():
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md)."""
     from coupling.coupling_report import FSI1_REFERENCE, FSI1_TOLERANCE, fsi1_values
