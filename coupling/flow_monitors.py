@@ -8,6 +8,7 @@ acoustic noise at the step scale, which plain sampling would alias into the spec
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -58,6 +59,10 @@ class FlowMonitor(Monitor):
         self.sim = sim
         self.surfaces = surfaces
         self.forces = BodyForces(sim, [moment_point(cfg, b) for _, b in cfg.bodies])
+        # The most fluid particles found inside each body at an output time (since the start
+        # or the last resume): a leak shows here, and in run.log, long before it destabilises
+        # the run (the 3D pier at D/5 leaked for ~0.5 s before its density guard fired).
+        self.fluid_inside_max = [0] * len(cfg.bodies)
         axes = "xyz"[: cfg.dim]
         moments = ["Mz"] if cfg.dim == 2 else ["Mx", "My", "Mz"]
         self.force_columns = (["t"] + [f"F{a}" for a in axes] + moments
@@ -156,6 +161,16 @@ class FlowMonitor(Monitor):
                                 sim.step_count, p.position[rows], surface["normal"],
                                 surface["area"], sim.gauge_pressure()[rows], force,
                                 0.5 * sim.scheme.dp)
+        self._check_leaks(sim)
+
+    def _check_leaks(self, sim: Simulation) -> None:
+        for body, count in sim.fluid_inside_bodies().items():
+            if count > self.fluid_inside_max[body]:
+                logging.getLogger("sphfsi").warning(
+                    "t = %.6g s: %d fluid particle(s) inside body %r (more than dp/2 behind its "
+                    "surface): its wall is too thin or too coarse for this flow; refine "
+                    "fluid.dp", sim.time, count, self.cfg.bodies[body][0])
+                self.fluid_inside_max[body] = count
 
     def close(self) -> None:
         super().close()
@@ -170,7 +185,7 @@ class FlowMonitor(Monitor):
         out["reynolds"] = cfg.reynolds
         out["inflow_speed_m_s"] = cfg.inflow_speed
         bodies = {}
-        for name, body in cfg.bodies:
+        for i, (name, body) in enumerate(cfg.bodies):
             data = _read_csv(self.out_dir / f"forces_{name}.csv")
             speed, area = body_reference(cfg, body)
             window = list(cfg.metrics.analysis_window) or None
@@ -181,6 +196,7 @@ class FlowMonitor(Monitor):
                 stats = {"error": str(exc)}
             stats["reference_speed_m_s"] = speed
             stats["reference_area"] = area
+            stats["fluid_inside_max"] = self.fluid_inside_max[i]
             if body.motion == "oscillation" and data is not None and data.size > 8:
                 stats.update(oscillation_coefficients(cfg, body, data, window))
             bodies[name] = stats

@@ -287,11 +287,13 @@ def test_open_boundary_run_resumes_bitwise(tmp_path):
     assert a_attrs["open_mass_in"] == b_attrs["open_mass_in"]
 
 
-def test_fluid_inside_a_body_is_named_as_the_likely_cause():
+def test_fluid_inside_a_body_is_named_as_the_likely_cause(tmp_path):
     """A fluid particle that has leaked through a cylinder's wall (the 3D pier at D/5 did
     this before its density guard fired, when the guard still blamed c0) is found and is
-    named as the likely cause; the body as built holds no fluid."""
+    named as the likely cause; the body as built holds no fluid. The flow monitor's output
+    check counts it too (``metrics.bodies.<name>.fluid_inside_max``)."""
     from coupling.config import load_case
+    from coupling.monitors import make_monitor
     from coupling.runner import build_simulation
 
     cfg = load_case(CASES / "cylinder-re20",
@@ -306,3 +308,6 @@ def test_fluid_inside_a_body_is_named_as_the_likely_cause():
     p.position[near, :2] = [0.4, 0.25]  # the cylinder's centre
     assert sim.fluid_inside_bodies() == {0: 1}
     assert "1 fluid particle(s) got inside body 0" in sim.likely_cause()
+    monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
+    monitor._check_leaks(sim)
+    assert monitor.fluid_inside_max == [1]

@@ -132,6 +132,9 @@ def test_coarse_fsi1_moves_only_the_bar(fsi_coarse):
     assert coupling["max_force_mismatch_rel"] < 1e-10
     assert coupling["max_moment_mismatch_rel"] < 1e-10
     assert metrics["structure"]["analysis"] == "dynamic (two-way)"
+    # The leak check at each output finds no fluid behind the moving bar's surface (no false
+    # alarm at the bar's corners or its root on the cylinder).
+    assert metrics["bodies"]["flag"]["fluid_inside_max"] == 0
     case = load_case(CASES / "turek-hron-fsi1", COARSE_FSI)
     built = body_particle_sets(case)[0].position
     state, _, _ = read_checkpoint(out / "checkpoint.h5")

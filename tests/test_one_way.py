@@ -167,6 +167,7 @@ def test_quickstart_runs_one_way_end_to_end(tmp_path):
     metrics = summary["metrics"]
     assert metrics["coupling"]["mode"] == "one-way"
     assert metrics["coupling"]["window_s"] == 0.02
+    assert metrics["bodies"]["pier"]["fluid_inside_max"] == 0
     assert metrics["coupling"]["max_force_mismatch_rel"] < 1e-10
     assert metrics["coupling"]["max_moment_mismatch_rel"] < 1e-10
     assert set(metrics["coupling"]["time_s"]) == {"fluid", "structure", "mapping"}
