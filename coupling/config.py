@@ -335,7 +335,8 @@ class CouplingSection:
         "explicit", "Two-way scheme: `explicit` (staggered, one pass per window) or `implicit` "
         "(the window repeated, fluid and structure restored from in-memory checkpoints, with "
         "Aitken relaxation until the interface displacement converges; for low mass ratios, "
-        "where explicit coupling is unstable; rigid-spring only).",
+        "where explicit coupling is unstable; rigid-spring, or elastic with "
+        "structure.analysis = 'dynamic').",
         choices=("explicit", "implicit"),
     )
     max_iterations: int = option(20, "Implicit scheme: iterations per window at most.",
@@ -649,11 +650,17 @@ def check_coupling(cfg: CaseConfig, structure_table: dict) -> None:
             f"Key 'structure.load.type' has value {load_type!r}; in a coupled case the fluid "
             "gives the load: leave [structure.load] out, or give type = 'none' (its gravity "
             "key still adds self-weight).")
-    if cfg.coupling.scheme == "implicit" and st.model != "rigid-spring":
+    if cfg.coupling.scheme == "implicit" and st.model == "rigid-fixed":
         raise ConfigError(
-            f"Key 'coupling.scheme' has value 'implicit' with structure.model = {st.model!r}; "
-            "the implicit scheme is available for 'rigid-spring' (the elastic pier couples "
-            "explicitly in this version).")
+            "Key 'coupling.scheme' has value 'implicit' with structure.model = 'rigid-fixed'; "
+            "a fixed body has no motion to iterate on: use 'explicit', or 'rigid-spring' or "
+            "'elastic'.")
+    if cfg.coupling.scheme == "implicit" and st.model == "elastic" and st.analysis != "dynamic":
+        raise ConfigError(
+            f"Key 'coupling.scheme' has value 'implicit' with structure.analysis = "
+            f"{st.analysis!r}; the implicit scheme iterates the dynamic step: use "
+            "structure.analysis = 'dynamic' (the quasi-static analysis is already a relaxed "
+            "fixed-point iteration over the windows).")
     if st.model == "rigid-spring":
         st.check_rigid_spring()
         if cfg.dim != 2:
@@ -702,9 +709,6 @@ def _check_bar_coupling(cfg: CaseConfig, name: str, body: BodySection) -> None:
         raise ConfigError(
             f"Key 'structure.thickness' has value {st.thickness}; it must equal "
             f"bodies.{name}.bar_thickness = {body.bar_thickness}.")
-    if cfg.coupling.scheme == "implicit":
-        raise ConfigError("Key 'coupling.scheme' has value 'implicit'; the bar couples "
-                          "explicitly in this version.")
 
 
 def check_flow(cfg: CaseConfig) -> None:

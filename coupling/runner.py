@@ -205,13 +205,17 @@ class PrescribedMotions:
 def coupling_hint(cfg: CaseConfig, coupler) -> str:
     """What an explicit two-way run that went unstable should try (the added-mass
     instability of staggered coupling grows with m_a/m = Ca/m* and the window)."""
-    if coupler is None or getattr(coupler, "implicit", True) or cfg.structure.model != (
-            "rigid-spring"):
+    st = cfg.structure
+    if coupler is None or getattr(coupler, "implicit", True) or st.model == "rigid-fixed" or (
+            st.model == "elastic" and st.analysis != "dynamic"):
         return ""
-    ratio = coupler.info.get("mass_ratio", float("nan"))
-    return (f"Also possible with two-way explicit coupling at mass ratio m* = {ratio:.3g} and "
-            f"window coupling.interval = {cfg.coupling.interval:g} s: the added-mass instability "
-            "of staggered coupling; use coupling.scheme = 'implicit' or a shorter window.")
+    if st.model == "elastic":
+        ratio = f"density ratio ρs/ρf = {st.rho / cfg.fluid.rho0:.3g}"
+    else:
+        ratio = f"mass ratio m* = {coupler.info.get('mass_ratio', float('nan')):.3g}"
+    return (f"Also possible with two-way explicit coupling at {ratio} and window "
+            f"coupling.interval = {cfg.coupling.interval:g} s: the added-mass instability of "
+            "staggered coupling; use coupling.scheme = 'implicit' or a shorter window.")
 
 
 def make_coupler(cfg: CaseConfig, sim: Simulation, out_dir: Path, resume_time: float | None):

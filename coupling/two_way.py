@@ -35,6 +35,9 @@ from fluid.forces import BodyForces
 from structure.rigid import SpringMassDamper, SpringParameters, SpringState
 
 MOTION_NAME = "structure_motion.csv"
+IMPLICIT_NO_RESUME = (
+    "--resume of an implicit two-way run is not available (its checkpoints fall inside "
+    "coupling windows); rerun it, or resume with coupling.scheme = 'explicit'.")
 FREE_AXES = {"cross-flow": (False, True, False), "in-line": (True, False, False),
              "both": (True, True, False)}
 
@@ -63,6 +66,27 @@ def spring_parameters(case: CaseConfig) -> tuple[SpringParameters, dict]:
         "damping_ns_per_m2": parameters.damping,
     }
     return parameters, info
+
+
+def aitken_relaxation(omega: float, previous: np.ndarray | None, residual: np.ndarray) -> float:
+    r"""The next relaxation factor of a fixed-point iteration (Aitken's Δ², in the vector form
+    of Küttler & Wall 2008, eq. 44): ω_{k+1} = −ω_k r_kᵀ(r_{k+1} − r_k) / |r_{k+1} − r_k|²,
+    with r the residual d_structure − d_guess; ω unchanged on the first iteration or when the
+    residual did not change."""
+    if previous is None:
+        return omega
+    change = (residual - previous).ravel()
+    denominator = float(change @ change)
+    if denominator <= 0.0:
+        return omega
+    return -omega * float(previous.ravel() @ change) / denominator
+
+
+def relative_residual(new: np.ndarray, guess: np.ndarray, floor: float) -> tuple[np.ndarray,
+                                                                                  float]:
+    """r = new − guess and |r| / max(|new|, floor): the convergence measure of a window."""
+    r = new - guess
+    return r, float(np.linalg.norm(r)) / max(float(np.linalg.norm(new)), floor)
 
 
 class RigidSpringCoupling:
@@ -203,16 +227,10 @@ class RigidSpringCoupling:
                 sim.restore_state(*copy.deepcopy(saved))
                 self.spring.restore(start)
                 new = self.spring.step(force, span).displacement
-                r = new - guess
-                residual = float(np.linalg.norm(r)) / max(float(np.linalg.norm(new)),
-                                                          1e-9 * self.diameter)
+                r, residual = relative_residual(new, guess, 1e-9 * self.diameter)
                 if residual < cfg.tolerance:
                     break
-                if previous is not None:
-                    dr = r - previous
-                    denominator = float(dr @ dr)
-                    if denominator > 0.0:  # Aitken (Kuettler & Wall 2008, eq. 44)
-                        omega = -omega * float(previous @ dr) / denominator
+                omega = aitken_relaxation(omega, previous, r)
                 guess = guess + omega * r
                 previous = r
             self.spring.restore(start)
@@ -244,10 +262,7 @@ class RigidSpringCoupling:
 
     def restore_extra(self, sim, extra: dict) -> None:
         if self.implicit:
-            raise FileNotFoundError(
-                "--resume of an implicit two-way run is not available (its checkpoints fall "
-                "inside coupling windows); rerun it, or resume with coupling.scheme = "
-                "'explicit'.")
+            raise FileNotFoundError(IMPLICIT_NO_RESUME)
         v = np.asarray(extra["coupling_spring"])
         self.spring.restore(SpringState(float(v[0]), v[1:4].copy(), v[4:7].copy(),
                                         v[7:10].copy(), v[10:13].copy()))
@@ -392,9 +407,10 @@ def spring_one_way(case: CaseConfig, out_dir: Path) -> dict:
 
 
 class ElasticCoupling:
-    """Explicit two-way coupling of one body with the dolfinx model (serial structure): the 3D
-    pier, or the 2D flag of a `cylinder-bar` body (only the bar behind its root deforms; the
-    cylinder it is clamped to stays put).
+    """Two-way coupling of one body with the dolfinx model (serial structure): the 3D pier, or
+    the 2D flag of a `cylinder-bar` body (only the bar behind its root deforms; the cylinder it
+    is clamped to stays put). Explicit by default; ``coupling.scheme = "implicit"`` iterates
+    each window (:meth:`advance_to`).
 
     With ``structure.analysis = "dynamic"`` each window is one step of the time integrator;
     with ``"static"`` it is an under-relaxed static solve
@@ -478,6 +494,11 @@ class ElasticCoupling:
         self.windows = 0
         self.force_mismatch = 0.0
         self.moment_mismatch = 0.0
+        self.implicit = case.coupling.scheme == "implicit"
+        self.iterations: list[int] = []
+        self.iteration_log = CsvSeries(out_dir / "coupling_iterations.csv",
+                                       ["t", "iterations", "residual_rel", "relaxation"],
+                                       resume_time=resume_time) if self.implicit else None
         self.structure_time = time.perf_counter() - clock
         self.mapping_time = 0.0
 
@@ -504,8 +525,7 @@ class ElasticCoupling:
         self._window_start = sim.time
         self.series.append([sim.time, *self.tip_probe(self.solver.u)[0]])
 
-    def after_step(self, sim) -> None:
-        clock = time.perf_counter()
+    def _accumulate(self, sim) -> None:
         _, pressure, viscous = self.forces.particle_forces(self.body_id)
         self.recorder.accumulate(sim.last_dt, pressure + viscous)
         if sim.time > self._window_start + 2.0 * self.window + 1e-12:
@@ -513,17 +533,97 @@ class ElasticCoupling:
                 f"Key 'coupling.interval' has value {self.window}; the fluid step "
                 f"{sim.last_dt:.3g} s is longer, so the structure's clock would fall behind "
                 "the fluid's: give an interval of at least one fluid step.")
+
+    def _step_structure(self, load) -> None:
+        vector = self._vector(load)
+        self.solver.step(vector)
+        vector.destroy()
+
+    def _close_window(self, sim) -> None:
+        """Bookkeeping after the accepted structure step of a window; the body moves there."""
+        self._window_start += self.window
+        self.windows += 1
+        self.series.append([self.solver.t, *self.tip_probe(self.solver.u)[0]])
+        if self.windows % self.output_every == 0:
+            self._fields()
+        self._move_body(sim)
+
+    def after_step(self, sim) -> None:
+        if self.implicit:
+            return  # advance_to drives the windows
+        clock = time.perf_counter()
+        self._accumulate(sim)
         if sim.time >= self._window_start + self.window - 1e-12:
-            vector = self._vector(self.recorder.emit(sim))
-            self.solver.step(vector)
-            vector.destroy()
-            self._window_start += self.window
-            self.windows += 1
-            self.series.append([self.solver.t, *self.tip_probe(self.solver.u)[0]])
-            if self.windows % self.output_every == 0:
-                self._fields()
-            self._move_body(sim)
+            self._step_structure(self.recorder.emit(sim))
+            self._close_window(sim)
         self.structure_time += time.perf_counter() - clock
+
+    # -- implicit scheme ---------------------------------------------------------------------
+    def _body_displacement(self) -> np.ndarray:
+        """The structure's displacement at every body particle (zero below the bed)."""
+        u = np.zeros((self.reference.shape[0], 3))
+        u[self.above] = self.motion_map(self.evaluate(self.solver.u))
+        return u
+
+    def _window_pass(self, sim, target: np.ndarray, window_end: float, on_step):
+        """Fluid steps to ``window_end`` with the body moving at a constant velocity from its
+        displacement at the window start to the trial ``target`` (the window-mean velocity and
+        acceleration of the explicit scheme, :meth:`_move_body`); the window's mean load."""
+        d = self.dim
+        start = self._u_prev
+        velocity = (target - start) / self.window
+        acceleration = (velocity - self._v_prev) / self.window
+        while sim.time < window_end - 1e-12 * max(1.0, window_end):
+            sim.step()
+            self._accumulate(sim)
+            tau = min(sim.time - self._window_start, self.window)
+            sim.set_body_motion(self.body_id, self.reference + (start + tau * velocity)[:, :d],
+                                velocity[:, :d], acceleration[:, :d])
+            if on_step is not None:
+                on_step(sim)
+        return self.recorder.emit(sim)
+
+    def advance_to(self, sim, t_end: float, on_step) -> None:
+        """The implicit scheme (Dirichlet–Neumann, Aitken-relaxed): each window's fluid pass is
+        repeated from an in-memory checkpoint of both sides until the structure's displacement
+        of the body particles agrees with the trial one that moved them (k iterations, logged
+        with the final residual in ``coupling_iterations.csv``), then run once more with the
+        converged motion and the outputs on: a window costs k + 1 fluid passes."""
+        import copy
+
+        sim.start()
+        cfg = self.case.coupling
+        floor = 1e-9 * self.case.structure.diameter
+        while sim.time < t_end - 1e-12 * max(1.0, t_end):
+            clock = time.perf_counter()
+            window_end = self._window_start + self.window
+            saved = copy.deepcopy(sim.checkpoint_state())
+            start = self.solver.checkpoint()
+            guess = self._u_prev + self.window * self._v_prev
+            omega, previous, residual, iterations, fluid_time = (
+                cfg.relaxation, None, math.inf, 0, 0.0)
+            for k in range(1, cfg.max_iterations + 1):
+                iterations = k
+                tick = time.perf_counter()
+                load = self._window_pass(sim, guess, window_end, None)
+                fluid_time += time.perf_counter() - tick
+                sim.restore_state(*copy.deepcopy(saved))
+                self._step_structure(load)
+                r, residual = relative_residual(self._body_displacement(), guess, floor)
+                self.solver.restore(start)
+                if residual < cfg.tolerance:
+                    break
+                omega = aitken_relaxation(omega, previous, r)
+                guess = guess + omega * r
+                previous = r
+            tick = time.perf_counter()
+            load = self._window_pass(sim, guess, window_end, on_step)
+            fluid_time += time.perf_counter() - tick
+            self._step_structure(load)
+            self._close_window(sim)
+            self.iterations.append(iterations)
+            self.iteration_log.append([sim.time, iterations, residual, omega])
+            self.structure_time += time.perf_counter() - clock - fluid_time
 
     def _fields(self) -> None:
         """Stresses (peaks tracked) and the XDMF fields, every structure.output_every windows."""
@@ -540,8 +640,7 @@ class ElasticCoupling:
         the interface actually did."""
         clock = time.perf_counter()
         d = self.dim
-        u = np.zeros((self.reference.shape[0], 3))
-        u[self.above] = self.motion_map(self.evaluate(self.solver.u))
+        u = self._body_displacement()
         if self.quasi_static:
             # The relaxation path is not a motion: at the fixed point v = a = 0. Fed as a wall
             # velocity, Δu/Δt would load the weakly compressible fluid with about ρ c0 v.
@@ -563,6 +662,8 @@ class ElasticCoupling:
                 "coupling_body_u": self._u_prev.copy(), "coupling_body_v": self._v_prev.copy()}
 
     def restore_extra(self, sim, extra: dict) -> None:
+        if self.implicit:
+            raise FileNotFoundError(IMPLICIT_NO_RESUME)
         s = self.solver
         s.set_state_arrays({k: extra[f"coupling_elastic_{k}"] for k in ("u", "v", "a", "load")})
         self._window_start, s.t, self.recorder._weight = (float(x) for x in
@@ -573,6 +674,8 @@ class ElasticCoupling:
 
     def close(self) -> None:
         self.series.close()
+        if self.iteration_log is not None:
+            self.iteration_log.close()
         self._fields()
         self.writer.close()
 
@@ -611,8 +714,10 @@ class ElasticCoupling:
             "stress_sampled_every_windows": self.output_every,
         })
         return {"structure": structure, "coupling": {
-            "mode": "two-way", "scheme": "explicit", "window_s": self.window,
-            "windows": self.windows, "iterations_mean": 1.0,
+            "mode": "two-way", "scheme": "implicit" if self.implicit else "explicit",
+            "window_s": self.window, "windows": self.windows,
+            "iterations_mean": float(np.mean(self.iterations)) if self.iterations else 1.0,
+            "iterations_max": int(max(self.iterations)) if self.iterations else 1,
             "max_force_mismatch_rel": self.force_mismatch,
             "max_moment_mismatch_rel": self.moment_mismatch,
             "time_s": {"fluid": fluid_time - self.structure_time,

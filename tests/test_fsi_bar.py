@@ -245,3 +245,39 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift():
     two = fsi1_values(json.loads(path.read_text()))
     assert one["lift"] > two["lift"]
     assert one["uy"] > two["uy"]
+
+
+def test_implicit_elastic_coupling_converges_and_agrees_with_explicit(tmp_path):
+    """The coarse flag (ρs = ρf, generalised-α with ρ∞ = 0: stable explicitly) coupled
+    implicitly: every window converges (measured over 0.04 s: 3.05 iterations on average,
+    residual at most 3.1e-5) and the tip history agrees with the explicit run's (measured:
+    within 0.1 %), so iterating changes how a window is solved, not the stable coupled answer.
+    What the implicit scheme does not cure, measured at D/20 with Newmark (ρ∞ = 1), where the
+    explicit run stops at t = 0.276 s on a two-window ux mode: implicitly every window
+    converged (3 iterations) but the same mode still grew, 21× over 0.15–0.23 s against 49×
+    explicitly. That mode is not the staggering alone (the fluid's acoustic response to the
+    wall lags the 0.5 ms window), so FSI1 keeps the explicit scheme with ρ∞ = 0."""
+    sets = ["fluid.dp=0.01", "flow.ramp_time=0.1", "time.end=0.02",
+            "metrics.analysis_window=[0.0,0.02]", "coupling.interval=0.001",
+            "output.snapshots=false"]
+    tips = {}
+    for scheme in ("explicit", "implicit"):
+        args = ["run", str(CASES / "turek-hron-fsi1"), "--out", str(tmp_path / scheme),
+                "--force", "--set", f"coupling.scheme={scheme}"]
+        for item in sets:
+            args += ["--set", item]
+        sphfsi(*args, check=True)
+        tips[scheme] = np.genfromtxt(tmp_path / scheme / "structure_top_displacement.csv",
+                                     delimiter=",", names=True)
+    coupling = json.loads((tmp_path / "implicit" / "summary.json").read_text())["metrics"][
+        "coupling"]
+    assert coupling["scheme"] == "implicit" and coupling["windows"] == 20
+    assert 1.0 < coupling["iterations_mean"] and coupling["iterations_max"] < 20
+    log = np.genfromtxt(tmp_path / "implicit" / "coupling_iterations.csv", delimiter=",",
+                        names=True)
+    assert len(log) == coupling["windows"] and np.all(log["residual_rel"] < 1e-4)
+    a, b = tips["explicit"], tips["implicit"]
+    np.testing.assert_array_equal(a["t"], b["t"])
+    scale = np.abs(a["ux"]).max()
+    assert scale > 1e-7
+    assert np.abs(b["ux"] - a["ux"]).max() < 0.01 * scale

@@ -17,7 +17,14 @@ import pytest
 
 from coupling.config import load_case
 from coupling.output import read_checkpoint
-from coupling.two_way import amplitude_growth, peak_amplitude, spring_parameters
+from coupling.schema import ConfigError
+from coupling.two_way import (
+    aitken_relaxation,
+    amplitude_growth,
+    peak_amplitude,
+    relative_residual,
+    spring_parameters,
+)
 from structure.rigid import SpringMassDamper, SpringParameters
 from tests.conftest import CASES, assert_same_checkpoint, sphfsi
 
@@ -160,6 +167,35 @@ def test_rigid_spring_config_errors(tmp_path):
     assert "structure.reduced_velocity" in error("structure.reduced_velocity=0.0")
     assert "structure.diameter" in error("structure.diameter=0.2")
     assert "3D" in error('structure.model="elastic"')
+
+
+def test_aitken_relaxation_solves_a_linear_fixed_point_in_two_corrections():
+    """For a linear interface map d ↦ G d + b in one unknown (Aitken's Δ² is then the secant
+    method), the second relaxed correction lands on the fixed point b/(1 − G), whatever the
+    first ω; here G = −3, where plain iteration (ω = 1) diverges: |G| > 1 is the added-mass
+    regime of a staggered scheme."""
+    gain, offset = -3.0, np.array([2.0])
+    exact = offset / (1.0 - gain)
+    guess, omega, previous = np.zeros(1), 0.5, None
+    for _ in range(2):
+        r, _ = relative_residual(gain * guess + offset, guess, 1e-12)
+        omega = aitken_relaxation(omega, previous, r)
+        guess, previous = guess + omega * r, r
+    np.testing.assert_allclose(guess, exact, rtol=1e-12)
+    assert aitken_relaxation(0.7, None, np.ones(3)) == 0.7  # first iteration: ω as given
+    assert aitken_relaxation(0.7, np.ones(3), np.ones(3)) == 0.7  # no change: ω kept
+
+
+def test_implicit_scheme_config_errors():
+    """The implicit scheme needs a motion to iterate on and a dynamic structure."""
+    with pytest.raises(ConfigError, match="rigid-fixed"):
+        load_case(CASES / "viv-re100", ["coupling.scheme=implicit",
+                                        "structure.model=rigid-fixed"])
+    with pytest.raises(ConfigError, match="structure.analysis = 'static'"):
+        load_case(CASES / "turek-hron-fsi1", ["coupling.scheme=implicit",
+                                              "structure.analysis=static"])
+    assert load_case(CASES / "turek-hron-fsi1", ["coupling.scheme=implicit"]).coupling.scheme == (
+        "implicit")
 
 
 # ------------------------------------------------------------ one-way against two-way (3D)
