@@ -255,8 +255,9 @@ def test_implicit_elastic_coupling_converges_and_agrees_with_explicit(tmp_path):
     What the implicit scheme does not cure, measured at D/20 with Newmark (ρ∞ = 1), where the
     explicit run stops at t = 0.276 s on a two-window ux mode: implicitly every window
     converged (3 iterations) but the same mode still grew, 21× over 0.15–0.23 s against 49×
-    explicitly. That mode is not the staggering alone (the fluid's acoustic response to the
-    wall lags the 0.5 ms window), so FSI1 keeps the explicit scheme with ρ∞ = 0."""
+    explicitly. That mode is not the staggering alone (suspected: the fluid's acoustic
+    response to the wall lags the 0.5 ms window), so FSI1 keeps the explicit scheme with
+    ρ∞ = 0."""
     sets = ["fluid.dp=0.01", "flow.ramp_time=0.1", "time.end=0.02",
             "metrics.analysis_window=[0.0,0.02]", "coupling.interval=0.001",
             "output.snapshots=false"]
