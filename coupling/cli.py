@@ -53,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(structure)
     structure.add_argument("--from-fluid", action="store_true",
                            help="load the structure with the stored fluid interface history")
+    structure.add_argument("--fluid-run", type=Path, default=None, metavar="RUN_DIR",
+                           help="with --from-fluid: take the history from another run's "
+                           "output folder, whose fluid inputs must equal this case's (one "
+                           "fluid run, many structures)")
     return parser
 
 
@@ -69,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
             return commands.sweep(args.case_dir, args.overrides, args.vary, args.out, args.force)
         if args.command == "structure":
             return commands.structure(args.case_dir, args.overrides, args.out, args.force,
-                                      args.from_fluid)
+                                      args.from_fluid, args.fluid_run)
     except ConfigError as exc:
         print(f"sphfsi: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -56,8 +56,10 @@ def run(case_dir: Path, overrides: list[str], out: Path | None, force: bool,
     return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
 
 
-def _one_way_structure(cfg: CaseConfig, out_dir: Path, summary: dict, log, comm=None) -> dict:
-    """The structure stage of a one-way case, merged into the fluid's summary."""
+def _one_way_structure(cfg: CaseConfig, out_dir: Path, summary: dict, log, comm=None,
+                       history: Path | None = None) -> dict:
+    """The structure stage of a one-way case, merged into the fluid's summary (the interface
+    history in ``out_dir``, or ``history``)."""
     from mpi4py import MPI
 
     from coupling.one_way import structure_from_history
@@ -65,7 +67,7 @@ def _one_way_structure(cfg: CaseConfig, out_dir: Path, summary: dict, log, comm=
     comm = comm or MPI.COMM_SELF
     start = time.perf_counter()
     if cfg.structure.model == "elastic":
-        result = structure_from_history(cfg, out_dir, comm, log)
+        result = structure_from_history(cfg, out_dir, comm, log, history=history)
     else:
         from coupling.two_way import spring_one_way
 
@@ -256,14 +258,19 @@ def write_table(rows: list[dict], csv_path: Path, md_path: Path) -> None:
 
 
 def structure(case_dir: Path, overrides: list[str], out: Path | None, force: bool,
-              from_fluid: bool) -> int:
+              from_fluid: bool, fluid_run: Path | None = None) -> int:
     """``sphfsi structure``: the structure alone under the load its case prescribes."""
     cfg = load_case(case_dir, overrides)
     if cfg.structure is None:
         raise ConfigError(f"The case in '{case_dir}' has no [structure] section.")
+    if fluid_run is not None and not from_fluid:
+        raise ConfigError("--fluid-run names where the stored fluid history is; it goes with "
+                          "--from-fluid.")
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD
+    if from_fluid and fluid_run is not None:
+        return _structure_from_fluid_run(cfg, Path(fluid_run), out, force, comm)
     if from_fluid:
         return _structure_from_fluid(cfg, out, comm)
     out_dir = _output_dir(cfg, out)
@@ -296,6 +303,113 @@ def structure(case_dir: Path, overrides: list[str], out: Path | None, force: boo
         write_json(out_dir / "summary.json", summary)
         print(f"{cfg.case.name}: structure completed in {summary['wall_time_s']:.1f} s; "
               f"outputs in {out_dir}")
+    return EXIT_OK
+
+
+#: Sections that do not change what the fluid computes: a stored fluid history serves any case
+#: that differs from the one that made it only in these.
+FLUID_INDEPENDENT_SECTIONS = ("case", "structure", "output", "checkpoint", "metrics")
+#: The fluid run's outputs that a re-used history brings along (the structure stage writes
+#: its own files; interface.h5 is read where it is).
+FLUID_OUTPUT_PATTERNS = ("forces_*", "energies.*", "mass_flux.*", "body_surface_*.h5",
+                         "probes*", "run.log")
+
+
+def fluid_input_difference(stored: dict, cfg: CaseConfig) -> str | None:
+    """The first fluid input in which a run's stored config (its summary.json ``config``)
+    differs from ``cfg``, as ``"section.key: stored vs here"``; None when they agree."""
+    here = cfg.to_dict()
+
+    def walk(a, b, path):
+        if isinstance(a, dict) and isinstance(b, dict):
+            for key in sorted(set(a) | set(b)):
+                found = walk(a.get(key), b.get(key), f"{path}.{key}" if path else key)
+                if found:
+                    return found
+            return None
+        return None if a == b else f"{path}: {a!r} in the fluid run, {b!r} here"
+
+    for section in sorted(set(stored) | set(here)):
+        if section in FLUID_INDEPENDENT_SECTIONS:
+            continue
+        found = walk(stored.get(section), here.get(section), section)
+        if found:
+            return found
+    return None
+
+
+def _structure_from_fluid_run(cfg: CaseConfig, run_dir: Path, out: Path | None, force: bool,
+                              comm) -> int:
+    """``sphfsi structure CASE --from-fluid --fluid-run RUN_DIR``: the one-way structure stage
+    of this case on the interface history another run stored, when the fluid inputs of the two
+    are the same (so the fluid run would be repeated bit for bit): one fluid run, many piers."""
+    import json
+    import shutil
+
+    from coupling.recorder import INTERFACE_NAME
+
+    if not (cfg.has_fluid and cfg.coupled and cfg.coupling.mode == "one-way"):
+        raise ConfigError(
+            f"--from-fluid needs a one-way coupled case; '{cfg.case_dir}' has coupling.mode = "
+            f"{cfg.coupling.mode!r}.")
+    history, source = run_dir / INTERFACE_NAME, run_dir / "summary.json"
+    if not history.exists() or not source.exists():
+        raise ConfigError(f"--fluid-run {run_dir}: no {INTERFACE_NAME} and summary.json there; "
+                          "give the output folder of a completed one-way run.")
+    fluid = json.loads(source.read_text())
+    if fluid.get("status") != "completed":
+        raise ConfigError(f"--fluid-run {run_dir}: that run {fluid.get('status')!r}; its "
+                          "history is not a whole run.")
+    difference = fluid_input_difference(fluid.get("config", {}), cfg)
+    if difference:
+        raise ConfigError(
+            f"--fluid-run {run_dir} computed another flow ({difference}); only the sections "
+            f"{', '.join(FLUID_INDEPENDENT_SECTIONS)} may differ.")
+    out_dir = _output_dir(cfg, out)
+    if out_dir.resolve() == run_dir.resolve():
+        return _structure_from_fluid(cfg, out, comm)
+    ok = True
+    if comm.rank == 0:
+        ok = _prepare(out_dir, force, resume=False) is not None
+        if ok:
+            for pattern in FLUID_OUTPUT_PATTERNS:
+                for path in run_dir.glob(pattern):
+                    if path.is_file():
+                        shutil.copy2(path, out_dir / path.name)
+    if not comm.bcast(ok, root=0):
+        return EXIT_BAD_INPUT
+    summary = None
+    if comm.rank == 0:
+        import numba
+
+        from coupling.output import provenance
+
+        summary = {k: v for k, v in fluid.items() if k not in ("plots", "structure_wall_time_s")}
+        summary["case"] = cfg.case.name
+        summary["config"] = cfg.to_dict()
+        summary["metrics"] = {k: v for k, v in fluid.get("metrics", {}).items()
+                              if k not in ("structure", "coupling")}
+        summary["fluid_run"] = {"path": str(run_dir), "case": fluid.get("case"),
+                                "provenance": fluid.get("provenance")}
+        summary["structure_provenance"] = provenance(numba.get_num_threads())
+        prov = dict(fluid.get("provenance", {}))
+        rev = str(prov.get("git_revision", "unknown"))[:10]
+        stage = str(summary["structure_provenance"].get("git_revision", "unknown"))[:10]
+        note = (f"the fluid is run {run_dir.name} (case {fluid.get('case')}, identical fluid "
+                f"inputs, at {rev}); the structure stage ran at {stage}")
+        prov["note"] = f"{prov['note']}; {note}" if prov.get("note") else note
+        summary["provenance"] = prov
+    log = setup_run_log(out_dir) if comm.rank == 0 else None
+    if log:
+        log.info("structure of %s on the fluid history of %s", cfg.case.name, run_dir)
+    summary = _one_way_structure(cfg, out_dir, summary or {},
+                                 log.info if log else (lambda *a, **k: None), comm,
+                                 history=history)
+    if comm.rank == 0:
+        m = summary["metrics"]
+        print(f"{cfg.case.name}: structure on the fluid history of {run_dir} in "
+              f"{summary['structure_wall_time_s']:.1f} s; tip displacement max "
+              f"{m['structure']['tip_displacement_max_m']:.4g} m; outputs in {out_dir}")
     return EXIT_OK
 
 

@@ -171,7 +171,10 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
               "The same current on a stiff pier (`cases/pier-current-oneway`, fN ≫ shedding) "
               "and a flexible one near lock-in (`cases/pier-lockin`), each one-way (dynamic "
               "over the stored history) and two-way (`--set coupling.mode=two-way`, the same "
-              "window and time integrator). Target: the stiff pier's two-way tip response within "
+              "window and time integrator). One-way the flow cannot depend on the pier, so the "
+              "flexible pier's one-way run is its structure on the stiff pier's stored flow "
+              "(`sphfsi structure --from-fluid --fluid-run`; the fluid inputs are checked "
+              "equal). Target: the stiff pier's two-way tip response within "
               "2 % of one-way; the flexible one differs measurably.", "",
               "| run | pier | mode | D/dp | tip max (m) | tip rms (m) | peak shear (Pa) | "
               "peak von Mises (Pa) | force mismatch | fluid s | structure s | mapping s | "

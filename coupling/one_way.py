@@ -38,18 +38,20 @@ def _horizontal(vectors: np.ndarray) -> np.ndarray:
 
 
 def structure_from_history(case: CaseConfig, out_dir: pathlib.Path,
-                           comm: MPI.Comm = MPI.COMM_WORLD, log: Log = print) -> dict:
-    """Solve the pier of ``case`` under ``out_dir/interface.h5``.
+                           comm: MPI.Comm = MPI.COMM_WORLD, log: Log = print,
+                           history: pathlib.Path | None = None) -> dict:
+    """Solve the pier of ``case`` under ``out_dir/interface.h5`` (or ``history``).
 
     Returns ``{"structure": {...}, "coupling": {...}}`` for ``summary.json`` ``metrics``.
     """
     cfg = case.structure
     out_dir = pathlib.Path(out_dir)
     frames = None
+    history = pathlib.Path(history) if history is not None else out_dir / INTERFACE_NAME
     if comm.rank == 0:
-        frames = InterfaceHistory(out_dir / INTERFACE_NAME).read()
+        frames = InterfaceHistory(history).read()
         if len(frames) < 1:
-            raise ValueError(f"{out_dir / INTERFACE_NAME} holds no frames")
+            raise ValueError(f"{history} holds no frames")
     times = comm.bcast([f.t for f in frames] if frames is not None else None, root=0)
     model, metrics, timings, log0 = build_model(cfg, out_dir, comm, log)
     clock = time.perf_counter()

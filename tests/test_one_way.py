@@ -158,10 +158,15 @@ def test_coupled_case_config_errors(tmp_path):
 
 
 def test_quickstart_runs_one_way_end_to_end(tmp_path):
-    """The default case, coarse (D/4, 0.1 s): fluid, interface history, mapping, structure."""
+    """The default case, coarse (D/4, 0.1 s): fluid, interface history, mapping, structure.
+    Then one fluid run, many structures (``structure --from-fluid --fluid-run``): the same
+    pier on the stored history repeats the run's structure stage exactly; a pier of half the
+    stiffness deflects exactly twice as much (linear, quasi-static); a case whose fluid inputs
+    differ is refused, naming the key."""
     out = tmp_path / "quickstart"
-    proc = sphfsi("run", str(CASES / "quickstart"), "--out", str(out), "--set", "fluid.dp=0.025",
-                  "--set", "time.end=0.1", "--set", "output.snapshots=false", check=True)
+    coarse = ["--set", "fluid.dp=0.025", "--set", "time.end=0.1", "--set",
+              "output.snapshots=false"]
+    proc = sphfsi("run", str(CASES / "quickstart"), "--out", str(out), *coarse, check=True)
     assert "tip displacement max" in proc.stdout and "peak von Mises" in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
     metrics = summary["metrics"]
@@ -179,3 +184,27 @@ def test_quickstart_runs_one_way_end_to_end(tmp_path):
     assert metrics["structure"]["tip_displacement_max_m"] > 0.0
     for name in ("structure.xdmf", "structure_top_displacement.png", "interface_mapping.csv"):
         assert (out / name).exists(), name
+
+    def reuse(name, *sets):
+        args = ["structure", str(CASES / "quickstart"), "--from-fluid", "--fluid-run", str(out),
+                "--out", str(tmp_path / name), *coarse]
+        for item in sets:
+            args += ["--set", item]
+        return sphfsi(*args)
+
+    assert reuse("same").returncode == 0
+    same = (tmp_path / "same" / "structure_top_displacement.csv").read_text()
+    assert same == (out / "structure_top_displacement.csv").read_text()
+    again = json.loads((tmp_path / "same" / "summary.json").read_text())
+    assert again["fluid_run"]["path"] == str(out) and "identical fluid inputs" in (
+        again["provenance"]["note"])
+    assert again["metrics"]["bodies"] == metrics["bodies"]  # the fluid's metrics came along
+    assert (tmp_path / "same" / "forces_pier.csv").exists()
+    assert reuse("soft", "structure.E=1.5e10").returncode == 0
+    soft = json.loads((tmp_path / "soft" / "summary.json").read_text())
+    assert soft["config"]["structure"]["E"] == 1.5e10
+    assert soft["metrics"]["structure"]["tip_displacement_max_m"] == pytest.approx(
+        2.0 * metrics["structure"]["tip_displacement_max_m"], rel=1e-6)
+    refused = reuse("other", "fluid.c0_factor=12")
+    assert refused.returncode == 2 and "fluid.c0_factor" in refused.stderr
+    assert not (tmp_path / "other").exists()

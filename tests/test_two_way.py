@@ -285,15 +285,26 @@ def test_pier_one_way_against_two_way_production(case, stiff):
     """Stiff pier: the two-way tip rms within 2 % of one-way. Flexible pier near lock-in: the
     motion changes the shedding it responds to (the wake locks onto the pier's frequency and
     the lift grows with the motion), so the two-way rms must differ from one-way by more than
-    10 %; one-way cannot represent that feedback at all."""
+    10 %; one-way cannot represent that feedback at all. The two cases share their fluid
+    inputs, so the flexible pier's one-way run is its structure on the stiff pier's stored
+    flow (``structure --from-fluid --fluid-run``, which checks that the inputs agree): one-way,
+    the flow does not depend on the pier."""
     from tests.test_validation_flow import VALIDATION_OUT
 
     runs = {}
+    stiff_flow = VALIDATION_OUT / "pier-current-oneway"
     for mode, suffix in (("one-way", ""), ("two-way", "-twoway")):
         name = case if mode == "one-way" else case.replace("-oneway", "") + suffix
         out = VALIDATION_OUT / name
-        sphfsi("run", str(CASES / case), "--out", str(out), "--force", "--set",
-               f"coupling.mode={mode}", check=True, timeout=4 * 3600)
+        if mode == "one-way" and not stiff:
+            if not (stiff_flow / "interface.h5").exists():
+                sphfsi("run", str(CASES / "pier-current-oneway"), "--out", str(stiff_flow),
+                       "--force", check=True, timeout=4 * 3600)
+            sphfsi("structure", str(CASES / case), "--from-fluid", "--fluid-run",
+                   str(stiff_flow), "--out", str(out), "--force", check=True, timeout=3600)
+        else:
+            sphfsi("run", str(CASES / case), "--out", str(out), "--force", "--set",
+                   f"coupling.mode={mode}", check=True, timeout=4 * 3600)
         runs[mode] = json.loads((out / "summary.json").read_text())["metrics"]["structure"]
     ratio = runs["two-way"]["tip_displacement_rms_m"] / runs["one-way"]["tip_displacement_rms_m"]
     if stiff:
