@@ -80,10 +80,11 @@ def _one_way_structure(cfg: CaseConfig, out_dir: Path, summary: dict, log, comm=
     metrics = summary.setdefault("metrics", {})
     metrics.update({k: v for k, v in result.items() if k != "coupling"})
     coupling = result["coupling"]
-    coupling["time_s"]["fluid"] = summary.get("loop_time_s")
+    fluid_time = summary.get("loop_time_total_s", summary.get("loop_time_s"))
+    coupling["time_s"]["fluid"] = fluid_time
     metrics["coupling"] = coupling
     summary["structure_wall_time_s"] = time.perf_counter() - start
-    summary["wall_time_s"] = summary.get("loop_time_s", 0.0) + summary["structure_wall_time_s"]
+    summary["wall_time_s"] = (fluid_time or 0.0) + summary["structure_wall_time_s"]
     write_json(out_dir / "summary.json", summary)
     return summary
 

@@ -8,6 +8,7 @@ the end, ``summary.json`` and plots. The Simulation itself knows nothing of file
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import signal
@@ -236,6 +237,7 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
     run_provenance = provenance(numba.get_num_threads())
     resume_time = None
     extra = None
+    earlier_loop_time = 0.0
     if resume:
         checkpoint = out_dir / CHECKPOINT_NAME
         if not checkpoint.exists():
@@ -245,6 +247,7 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         arrays, attrs, extra = read_checkpoint(checkpoint)
         sim.restore_state(arrays, attrs, extra)
         resume_time = sim.time
+        earlier_loop_time = _earlier_loop_time(out_dir)
         log.info("resuming from %s at t = %.6g s, step %d", checkpoint, sim.time, sim.step_count)
     else:
         log.info("case %s: %d fluid + %d boundary particles, dim %d, dp %g m, h %g m, c0 %g m/s",
@@ -358,6 +361,8 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         "case": cfg.case.name,
         "wall_time_s": time.perf_counter() - wall_start,
         "loop_time_s": loop_time,
+        # All the time-loop time the run's steps took, over its resumes: its cost.
+        "loop_time_total_s": earlier_loop_time + loop_time,
         "steps": sim.step_count,
         "steps_this_run": steps,
         "simulated_time_s": sim.time,
@@ -382,6 +387,19 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
         summary["plots"] = [p.name for p in make_plots(monitor)]
     write_json(out_dir / "summary.json", summary)
     return summary
+
+
+def _earlier_loop_time(out_dir: Path) -> float:
+    """The time-loop time of the run being resumed (its summary.json, interrupted or
+    completed), so that a resumed run's cost counts every part of it; 0 without one."""
+    path = out_dir / "summary.json"
+    if not path.exists():
+        return 0.0
+    try:
+        earlier = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return 0.0
+    return float(earlier.get("loop_time_total_s", earlier.get("loop_time_s", 0.0)) or 0.0)
 
 
 def _main_thread() -> bool:

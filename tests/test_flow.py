@@ -274,17 +274,21 @@ def test_open_boundaries_carry_a_uniform_stream(tmp_path):
 
 
 def test_open_boundary_run_resumes_bitwise(tmp_path):
-    """Stop and resume across particle creation, removal and array growth: bit for bit."""
+    """Stop and resume across particle creation, removal and array growth: bit for bit. The
+    resumed run's cost (``loop_time_total_s``) counts both parts."""
     case = _write_case(tmp_path, CHANNEL_CASE.replace("end = 3.0", "end = 0.6"))
     straight, resumed = tmp_path / "straight", tmp_path / "resumed"
     common = ["--set", "output.snapshots=false", "--set", "run.reorder_interval=7"]
     sphfsi("run", str(case), *common, "--out", str(straight), check=True)
     sphfsi("run", str(case), *common, "--set", "time.end=0.3", "--out", str(resumed),
            check=True)
+    first = json.loads((resumed / "summary.json").read_text())["loop_time_s"]
     sphfsi("run", str(case), *common, "--out", str(resumed), "--resume", check=True)
     a_attrs, b_attrs = assert_same_checkpoint(straight / "checkpoint.h5",
                                               resumed / "checkpoint.h5")
     assert a_attrs["open_mass_in"] == b_attrs["open_mass_in"]
+    second = json.loads((resumed / "summary.json").read_text())
+    assert second["loop_time_total_s"] == pytest.approx(first + second["loop_time_s"])
 
 
 def test_fluid_inside_a_body_is_named_as_the_likely_cause(tmp_path):
