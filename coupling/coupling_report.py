@@ -188,11 +188,14 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
         t = c["time_s"]
         per_d = s["config"]["structure"]["diameter"] / s["config"]["fluid"]["dp"]
         rms[pier, mode] = st["tip_displacement_rms_m"]
+        # A structure run on another run's stored flow spent no fluid time of its own.
+        fluid = (f"re-used: {Path(s['fluid_run']['path']).name}" if "fluid_run" in s
+                 else f"{t.get('fluid') or 0:.0f}")
         lines.append(
             f"| {name} | {pier} | {mode} | {per_d:.0f} | {st['tip_displacement_max_m']:.4g} | "
             f"{st['tip_displacement_rms_m']:.4g} | {st['max_shear_stress_Pa']:.4g} | "
             f"{st['max_von_mises_Pa']:.4g} | {c['max_force_mismatch_rel']:.1e} | "
-            f"{t.get('fluid') or 0:.0f} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
+            f"{fluid} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
     lines.append("")
     targets = {"stiff": "within 2 % of 1", "flexible": "differs from 1 by more than 10 %"}
     pairs = [pier for pier in targets if (pier, "one-way") in rms and (pier, "two-way") in rms]
