@@ -598,8 +598,15 @@ class ElasticModel:
         return tuple(f for f, _ in self._stress_outputs)
 
     def max_abs(self, function: fem.Function) -> float:
-        """Largest |value| of a function's owned dofs over all ranks."""
-        return float(function.vector.norm(PETSc.NormType.NORM_INFINITY))
+        """Largest |value| of a function's owned dofs over all ranks.
+
+        From the dof array, not ``function.vector.norm``: PETSc caches a vector's norms and
+        only forgets them when the vector is changed through PETSc, which ``interpolate``
+        (writing the array) does not do, so a norm taken once would be returned forever."""
+        dofmap = function.function_space.dofmap
+        owned = function.x.array[: dofmap.index_map.size_local * dofmap.index_map_bs]
+        local = float(np.abs(owned).max()) if owned.size else 0.0
+        return float(self.comm.allreduce(local, op=MPI.MAX))
 
     def writer(self, path: str | Path) -> FieldWriter:
         """An XDMF writer of the displacement and stress fields (see :class:`FieldWriter`)."""

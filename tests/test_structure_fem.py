@@ -101,6 +101,22 @@ def test_per_facet_global_order_round_trip(model):
         facets.distribute(np.zeros((3, 3)))
 
 
+def test_peak_stresses_follow_every_new_displacement(model):
+    """The peak stresses are re-read after every solve: zero at rest, then linear in the load
+    (a norm PETSc had cached at the first evaluation used to be returned for ever after,
+    which reported the one-way dynamic pier's peak stresses as 0 Pa)."""
+    model.u.x.array[:] = 0.0
+    at_rest = [model.max_abs(f) for f in model.stress_fields()[:2]]
+    assert at_rest == [0.0, 0.0]
+    peaks = []
+    for q in (1e4, 2e4):
+        load = uniform_line_load(model, q=q)
+        model.solve_static(load)
+        peaks.append([model.max_abs(f) for f in model.stress_fields()[:2]])
+    assert peaks[0][0] > 0.0 and peaks[0][1] > 0.0
+    np.testing.assert_allclose(peaks[1], 2.0 * np.asarray(peaks[0]), rtol=1e-9)
+
+
 def test_static_uniform_line_load_against_timoshenko(model):
     """Coarse mesh (h = D/4, P2): tip deflection within 1 % of EB + Timoshenko (Cowper)."""
     load = uniform_line_load(model)
