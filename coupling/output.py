@@ -840,7 +840,8 @@ def provenance(threads: int) -> dict:
     -------
     dict
         ``git_revision`` (commit of the repository holding this package, or ``"unknown"``),
-        ``git_dirty`` (uncommitted changes to tracked files; ``None`` if unknown; untracked files
+        ``git_dirty`` (uncommitted changes to tracked files outside docs/runs; ``None`` if
+        unknown; untracked files
         do not count, since a run's own outputs are untracked until they are committed),
         ``packages`` (name → version, ``None`` if not installed: python, numpy, numba, h5py,
         matplotlib, dolfinx, mpi4py, sphfsi), ``threads``, ``hostname``, ``platform``,
@@ -850,7 +851,10 @@ def provenance(threads: int) -> dict:
     revision = _git(repository, "rev-parse", "HEAD")
     dirty: bool | None = None
     if revision:
-        status = _git(repository, "status", "--porcelain", "--untracked-files=no")
+        # Committed run outputs (docs/runs) are results, not code: a run rewriting its own
+        # folder does not make the code it ran dirty.
+        status = _git(repository, "status", "--porcelain", "--untracked-files=no", "--", ".",
+                      ":(exclude)docs/runs")
         dirty = None if status is None else bool(status)
     packages: dict[str, str | None] = {"python": platform.python_version()}
     for module, distributions in _PACKAGE_DISTRIBUTIONS.items():
