@@ -407,11 +407,14 @@ def _structure_from_fluid_run(cfg: CaseConfig, run_dir: Path, out: Path | None, 
                                  log.info if log else (lambda *a, **k: None), comm,
                                  history=history)
     if comm.rank == 0:
-        m = summary["metrics"]
-        print(f"{cfg.case.name}: structure on the fluid history of {run_dir} in "
-              f"{summary['structure_wall_time_s']:.1f} s; tip displacement max "
-              f"{m['structure']['tip_displacement_max_m']:.4g} m; outputs in {out_dir}")
+        _print_structure_stage(cfg, summary, f"on the fluid history of {run_dir}", out_dir)
     return EXIT_OK
+
+
+def _print_structure_stage(cfg: CaseConfig, summary: dict, source: str, out_dir: Path) -> None:
+    tip = summary["metrics"]["structure"]["tip_displacement_max_m"]
+    print(f"{cfg.case.name}: structure {source} in {summary['structure_wall_time_s']:.1f} s; "
+          f"tip displacement max {tip:.4g} m; outputs in {out_dir}")
 
 
 def _structure_from_fluid(cfg: CaseConfig, out: Path | None, comm) -> int:
@@ -440,8 +443,6 @@ def _structure_from_fluid(cfg: CaseConfig, out: Path | None, comm) -> int:
     summary = _one_way_structure(cfg, out_dir, summary,
                                  log.info if log else (lambda *a, **k: None), comm)
     if comm.rank == 0:
-        m = summary["metrics"]
-        print(f"{cfg.case.name}: structure from the fluid history on {comm.size} rank(s) in "
-              f"{summary['structure_wall_time_s']:.1f} s; tip displacement max "
-              f"{m['structure']['tip_displacement_max_m']:.4g} m; outputs in {out_dir}")
+        _print_structure_stage(cfg, summary, f"from the fluid history on {comm.size} rank(s)",
+                               out_dir)
     return EXIT_OK
