@@ -349,10 +349,7 @@ def _structure_from_fluid_run(cfg: CaseConfig, run_dir: Path, out: Path | None, 
 
     from coupling.recorder import INTERFACE_NAME
 
-    if not (cfg.has_fluid and cfg.coupled and cfg.coupling.mode == "one-way"):
-        raise ConfigError(
-            f"--from-fluid needs a one-way coupled case; '{cfg.case_dir}' has coupling.mode = "
-            f"{cfg.coupling.mode!r}.")
+    _require_one_way(cfg)
     history, source = run_dir / INTERFACE_NAME, run_dir / "summary.json"
     if not history.exists() or not source.exists():
         raise ConfigError(f"--fluid-run {run_dir}: no {INTERFACE_NAME} and summary.json there; "
@@ -411,6 +408,14 @@ def _structure_from_fluid_run(cfg: CaseConfig, run_dir: Path, out: Path | None, 
     return EXIT_OK
 
 
+def _require_one_way(cfg: CaseConfig) -> None:
+    if not (cfg.has_fluid and cfg.coupled and cfg.coupling.mode == "one-way"):
+        raise ConfigError(
+            f"--from-fluid needs a one-way coupled case (a fluid, a [structure] and "
+            f"coupling.mode = 'one-way'); '{cfg.case_dir}' has coupling.mode = "
+            f"{cfg.coupling.mode!r}{'' if cfg.has_fluid else ' and no fluid'}.")
+
+
 def _print_structure_stage(cfg: CaseConfig, summary: dict, source: str, out_dir: Path) -> None:
     tip = summary["metrics"]["structure"]["tip_displacement_max_m"]
     print(f"{cfg.case.name}: structure {source} in {summary['structure_wall_time_s']:.1f} s; "
@@ -424,11 +429,7 @@ def _structure_from_fluid(cfg: CaseConfig, out: Path | None, comm) -> int:
 
     from coupling.recorder import INTERFACE_NAME
 
-    if not (cfg.has_fluid and cfg.coupled and cfg.coupling.mode == "one-way"):
-        raise ConfigError(
-            f"--from-fluid needs a one-way coupled case (a fluid, a [structure] and "
-            f"coupling.mode = 'one-way'); '{cfg.case_dir}' has coupling.mode = "
-            f"{cfg.coupling.mode!r}{'' if cfg.has_fluid else ' and no fluid'}.")
+    _require_one_way(cfg)
     out_dir = _output_dir(cfg, out)
     history = out_dir / INTERFACE_NAME
     if not history.exists():

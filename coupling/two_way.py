@@ -89,6 +89,35 @@ def relative_residual(new: np.ndarray, guess: np.ndarray, floor: float) -> tuple
     return r, float(np.linalg.norm(r)) / max(float(np.linalg.norm(new)), floor)
 
 
+def iterate_window(sim, guess: np.ndarray, fluid_pass, structure_response, cfg,
+                   floor: float) -> tuple[np.ndarray, int, float, float, float]:
+    """The implicit scheme's fixed-point iteration of one coupling window, shared by the
+    couplers: ``fluid_pass(guess)`` runs the fluid through the window with the body on the
+    trial motion and returns its load; the fluid is then restored to the window start (a deep
+    copy of its checkpoint state); ``structure_response(load)`` gives the structure's
+    interface displacement for that load (leaving the structure at the window start). Aitken
+    relaxation until the relative residual is below ``cfg.tolerance`` or
+    ``cfg.max_iterations`` is reached. Returns (converged guess, iterations, residual, ω,
+    fluid seconds)."""
+    import copy
+
+    saved = copy.deepcopy(sim.checkpoint_state())
+    omega, previous, residual, iterations, fluid_time = cfg.relaxation, None, math.inf, 0, 0.0
+    for k in range(1, cfg.max_iterations + 1):
+        iterations = k
+        tick = time.perf_counter()
+        load = fluid_pass(guess)
+        fluid_time += time.perf_counter() - tick
+        sim.restore_state(*copy.deepcopy(saved))
+        r, residual = relative_residual(structure_response(load), guess, floor)
+        if residual < cfg.tolerance:
+            break
+        omega = aitken_relaxation(omega, previous, r)
+        guess = guess + omega * r
+        previous = r
+    return guess, iterations, residual, omega, fluid_time
+
+
 class RigidSpringCoupling:
     """Explicit two-way coupling of one body of a Simulation with a mass–spring–damper."""
 
@@ -203,36 +232,26 @@ class RigidSpringCoupling:
         the final residual in ``coupling_iterations.csv``), then run once more with the
         converged motion and the outputs on, so that monitors see only the accepted pass: a
         window costs k + 1 fluid passes."""
-        import copy
-
         sim.start()
         cfg = self.case.coupling
         window = self.window if self.window > 0.0 else sim.time_step()
         while sim.time < t_end - 1e-12 * max(1.0, t_end):
             clock = time.perf_counter()
             window_end = min(sim.time + window, t_end)
-            saved = copy.deepcopy(sim.checkpoint_state())
             start = self.spring.checkpoint()
             span = window_end - sim.time
             guess = start.displacement + span * start.velocity + 0.5 * span**2 * (
                 start.acceleration)
-            omega, previous, residual = cfg.relaxation, None, math.inf
-            iterations = 0
-            fluid_time = 0.0
-            for k in range(1, cfg.max_iterations + 1):
-                iterations = k
-                tick = time.perf_counter()
-                force, span = self._run_window(sim, start, guess, window_end, None)
-                fluid_time += time.perf_counter() - tick
-                sim.restore_state(*copy.deepcopy(saved))
+
+            def fluid_pass(target, start=start, window_end=window_end):
+                return self._run_window(sim, start, target, window_end, None)
+
+            def structure_response(load, start=start):
                 self.spring.restore(start)
-                new = self.spring.step(force, span).displacement
-                r, residual = relative_residual(new, guess, 1e-9 * self.diameter)
-                if residual < cfg.tolerance:
-                    break
-                omega = aitken_relaxation(omega, previous, r)
-                guess = guess + omega * r
-                previous = r
+                return self.spring.step(*load).displacement
+
+            guess, iterations, residual, omega, fluid_time = iterate_window(
+                sim, guess, fluid_pass, structure_response, cfg, 1e-9 * self.diameter)
             self.spring.restore(start)
             tick = time.perf_counter()
             force, span = self._run_window(sim, start, guess, window_end, on_step)
@@ -589,33 +608,26 @@ class ElasticCoupling:
         of the body particles agrees with the trial one that moved them (k iterations, logged
         with the final residual in ``coupling_iterations.csv``), then run once more with the
         converged motion and the outputs on: a window costs k + 1 fluid passes."""
-        import copy
-
         sim.start()
         cfg = self.case.coupling
         floor = 1e-9 * self.case.structure.diameter
         while sim.time < t_end - 1e-12 * max(1.0, t_end):
             clock = time.perf_counter()
             window_end = self._window_start + self.window
-            saved = copy.deepcopy(sim.checkpoint_state())
             start = self.solver.checkpoint()
-            guess = self._u_prev + self.window * self._v_prev
-            omega, previous, residual, iterations, fluid_time = (
-                cfg.relaxation, None, math.inf, 0, 0.0)
-            for k in range(1, cfg.max_iterations + 1):
-                iterations = k
-                tick = time.perf_counter()
-                load = self._window_pass(sim, guess, window_end, None)
-                fluid_time += time.perf_counter() - tick
-                sim.restore_state(*copy.deepcopy(saved))
+
+            def fluid_pass(target, window_end=window_end):
+                return self._window_pass(sim, target, window_end, None)
+
+            def structure_response(load, start=start):
                 self._step_structure(load)
-                r, residual = relative_residual(self._body_displacement(), guess, floor)
+                displacement = self._body_displacement()
                 self.solver.restore(start)
-                if residual < cfg.tolerance:
-                    break
-                omega = aitken_relaxation(omega, previous, r)
-                guess = guess + omega * r
-                previous = r
+                return displacement
+
+            guess, iterations, residual, omega, fluid_time = iterate_window(
+                sim, self._u_prev + self.window * self._v_prev, fluid_pass,
+                structure_response, cfg, floor)
             tick = time.perf_counter()
             load = self._window_pass(sim, guess, window_end, on_step)
             fluid_time += time.perf_counter() - tick
