@@ -145,7 +145,8 @@ def plot_pier_tip(images: Path, runs: Path, names: dict) -> list[str]:
     series = {}
     for name, (pier, mode) in names.items():
         path = runs / name / "structure_top_displacement.csv"
-        if path.exists():
+        # A run still going (or stopped) has a partial series and no summary yet.
+        if path.exists() and (runs / name / "summary.json").exists():
             series.setdefault(pier, []).append(
                 (mode, np.genfromtxt(path, delimiter=",", names=True)))
     out = []

@@ -38,6 +38,7 @@ from collections.abc import Callable
 import numpy as np
 from mpi4py import MPI
 
+from coupling.output import provenance
 from coupling.schema import ConfigError, build_section
 from coupling.structure_config import StructureConfig
 from meshes import cached_msh
@@ -593,7 +594,8 @@ def mesh_convergence(cfg: StructureConfig, out_dir: pathlib.Path,
     Writes ``out_dir/mesh_convergence.json`` and ``mesh_convergence.md`` (rank 0) and returns
     the JSON content: ``{"load", "diameter_m", "length_m", "reference", "rows": [{degree,
     mesh_size_m, num_cells, num_dofs, tip_deflection_fe_m, tip_deflection_analytic_m,
-    tip_deflection_error_rel, solve_s}]}``; ``solve_s`` includes the factorisation.
+    tip_deflection_error_rel, solve_s}], "provenance"}``; ``solve_s`` includes the
+    factorisation, and ``provenance`` is :func:`coupling.output.provenance` (the commit).
     """
     out_dir = pathlib.Path(out_dir)
     rows = []
@@ -613,7 +615,8 @@ def mesh_convergence(cfg: StructureConfig, out_dir: pathlib.Path,
                 "solve_s": metrics["timings_s"]["static_solve_s"],
             })
     result = {"load": cfg.load.type, "diameter_m": cfg.diameter, "length_m": cfg.length,
-              "reference": "Euler-Bernoulli + Timoshenko shear (Cowper kappa)", "rows": rows}
+              "reference": "Euler-Bernoulli + Timoshenko shear (Cowper kappa)", "rows": rows,
+              "provenance": provenance(threads=1)}
     if comm.rank == 0:
         (out_dir / "mesh_convergence.json").write_text(json.dumps(result, indent=2))
         lines = [f"Cantilever {cfg.load.type}, D = {cfg.diameter} m, L = {cfg.length} m: tip "

@@ -191,17 +191,61 @@ def plot_fronts() -> None:
     plt.close(fig)
 
 
+STRUCTURE_RUNS = (
+    ("cantilever-uniform", "uniform load, static (and dry modal)"),
+    ("cantilever-tip", "tip force, static"),
+    ("cantilever-wet-3m", "modal, wetted to 3 m of 5 m"),
+    ("cantilever-wet-5m", "modal, fully wetted"),
+    ("cantilever-wet-3m-steel-pile", "modal, hollow steel pile wetted to 3 m"),
+)
+
+
+def _signed_pct(value) -> str:
+    if value is None:
+        return "–"
+    return f"{100 * value:+.2f} %"
+
+
 def structure_section(lines: list[str]) -> None:
-    """The cantilever mesh-convergence tables (P1 against P2) that `make validate` writes."""
-    lines += ["## Structure: cantilever pier (dolfinx)", ""]
-    found = False
+    """The cantilever production runs (sphfsi structure) and the P1/P2 mesh-convergence
+    tables, from docs/runs."""
+    lines += [
+        "## Structure: cantilever pier (dolfinx)",
+        "",
+        "`cases/cantilever-uniform` and `cases/cantilever-tip` (D = 0.5 m, L = 5 m, concrete) "
+        "on the production mesh (P2, h = 0.1 m) against Euler-Bernoulli + Timoshenko shear "
+        "(Cowper κ) for the tip deflection (target: within 1 %) and the beam's first bending "
+        "frequency (targets: within 2 % dry, 3 % wet, the added mass ρπD²/4 on the wetted "
+        "length).",
+        "",
+        "| run | analysis | tip deflection error | first frequency (Hz) | frequency error | "
+        "equilibrium error | wall time | commit |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for run, what in STRUCTURE_RUNS:
+        s = _load(run)
+        if s is None:
+            lines.append(_missing(run))
+            continue
+        m = s["metrics"]
+        freqs = m.get("natural_frequencies_hz") or []
+        first = f"{freqs[0]:.4g}" if freqs else "–"
+        equilibrium = m.get("equilibrium_error_rel")
+        lines.append(
+            f"| {run} | {what} | {_signed_pct(m.get('tip_deflection_error_rel'))} | {first} | "
+            f"{_signed_pct(m.get('frequency_error_rel'))} | "
+            f"{'–' if equilibrium is None else f'{equilibrium:.1e}'} | "
+            f"{s['wall_time_s']:.0f} s | {_rev(s)} |")
+    lines.append("")
     for case in ("cantilever-uniform", "cantilever-tip"):
-        path = REPO / "cases" / case / "output" / "mesh_convergence.md"
-        if path.exists():
-            lines += [f"### {case}", "", path.read_text(), ""]
-            found = True
-    if not found:
-        lines += ["not run yet (`make validate`)", ""]
+        path = RUNS / f"{case}-mesh-convergence" / "mesh_convergence.json"
+        if not path.exists():
+            lines += [f"### {case}: mesh convergence", "", _missing(f"{case}-mesh-convergence"),
+                      ""]
+            continue
+        table = (path.with_suffix(".md")).read_text()
+        commit = _rev(json.loads(path.read_text()))
+        lines += [f"### {case}: mesh convergence (commit {commit})", "", table, ""]
 
 
 def main() -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -57,6 +58,23 @@ def add_named_groups(dim: int, groups: dict[str, list[int]]) -> None:
         tag += 1
 
 
+def min_scaled_jacobian(dim: int) -> float:
+    """Smallest scaled Jacobian determinant (min J / max J within an element) over the
+    current model's ``dim``-dimensional elements, from gmsh's AnalyseMeshQuality plugin;
+    positive when no element is inverted."""
+    gmsh.plugin.setNumber("AnalyseMeshQuality", "JacobianDeterminant", 1)
+    gmsh.plugin.setNumber("AnalyseMeshQuality", "DimensionOfElements", dim)
+    gmsh.plugin.setNumber("AnalyseMeshQuality", "CreateView", 1)
+    before = set(gmsh.view.getTags())
+    gmsh.plugin.run("AnalyseMeshQuality")
+    worst = math.inf
+    for view in set(gmsh.view.getTags()) - before:
+        _, _, data, _, _ = gmsh.view.getModelData(view, 0)
+        worst = min(worst, min(min(values) for values in data))
+        gmsh.view.remove(view)
+    return worst
+
+
 def mesh_and_write(path: Path, dim: int, order: int) -> Path:
     """Mesh the current model in ``dim`` dimensions at geometric ``order`` and write ``path``.
 
@@ -71,7 +89,18 @@ def mesh_and_write(path: Path, dim: int, order: int) -> Path:
         # Untangle curved elements that the straight-sided mesh bends too far (coarse meshes
         # of curved surfaces): elastic analogy plus optimisation of the scaled Jacobian.
         gmsh.option.setNumber("Mesh.HighOrderOptimize", 2)
-        gmsh.model.mesh.optimize("HighOrder")
+        try:
+            gmsh.model.mesh.optimize("HighOrder")
+        except Exception as error:  # noqa: BLE001 - gmsh raises a bare Exception
+            # gmsh raises when an optimisation pass misses its target quality, which on
+            # coarse curved meshes (h = D/2) happens or not depending on what the process
+            # meshed before; the mesh is still usable when no element is inverted.
+            worst = min_scaled_jacobian(dim)
+            if not worst > 0.0:
+                raise ValueError(
+                    f"the second-order mesh has inverted elements (smallest scaled Jacobian "
+                    f"{worst:.3g}) after gmsh's high-order optimisation ({error}); choose a "
+                    "smaller mesh_size") from error
     gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
     gmsh.option.setNumber("Mesh.SaveAll", 0)  # only elements that belong to a physical group
     path = Path(path)

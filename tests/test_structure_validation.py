@@ -2,8 +2,11 @@
 
 Targets from issue 3 and ``../shared/references/README.md`` section 4: cantilever tip
 deflection within 1 % of Euler-Bernoulli + Timoshenko (Cowper kappa), first bending frequency
-within 2 % dry and 3 % wet, the step response, and serial against ``mpirun -n 2``. The P1/P2
-mesh-convergence tables land in ``cases/<case>/output/mesh_convergence.{json,md}``.
+within 2 % dry and 3 % wet, the step response, and serial against ``mpirun -n 2``. The
+production tip and wet-frequency runs go through the user's CLI (``sphfsi structure``) into
+``docs/runs/<run>/summary.json``; the P1/P2 mesh-convergence tables land in
+``docs/runs/<case>-mesh-convergence/mesh_convergence.{json,md}``. docs/validation.md is built
+from both.
 """
 
 from __future__ import annotations
@@ -21,11 +24,13 @@ from mpi4py import MPI
 
 from coupling.structure_stage import load_structure_config, mesh_convergence, run_structure
 from structure import analytic
+from tests.conftest import sphfsi
 
 pytestmark = pytest.mark.validate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CASES = ROOT / "cases"
+VALIDATION_OUT = ROOT / "docs" / "runs"
 
 
 def production(case, out_dir, *overrides):
@@ -34,9 +39,18 @@ def production(case, out_dir, *overrides):
                          case_dir=CASES / case)
 
 
+def recorded(run, case, *overrides):
+    """``sphfsi structure`` as a user runs it, into docs/runs/<run>; its summary metrics."""
+    args = ["structure", str(CASES / case), "--out", str(VALIDATION_OUT / run), "--force"]
+    for item in overrides:
+        args += ["--set", item]
+    sphfsi(*args, check=True, timeout=1800)
+    return json.loads((VALIDATION_OUT / run / "summary.json").read_text())["metrics"]
+
+
 @pytest.mark.parametrize("case", ["cantilever-uniform", "cantilever-tip"])
-def test_production_tip_deflection_within_one_percent(case, tmp_path):
-    metrics = production(case, tmp_path)
+def test_production_tip_deflection_within_one_percent(case):
+    metrics = recorded(case, case)
     assert metrics["mesh_size_m"] == 0.1 and metrics["element_degree"] == 2
     assert abs(metrics["tip_deflection_error_rel"]) < 0.01, metrics["tip_deflection_error_rel"]
     assert metrics["equilibrium_error_rel"] < 1e-8
@@ -45,14 +59,19 @@ def test_production_tip_deflection_within_one_percent(case, tmp_path):
         assert abs(metrics["frequency_error_rel"]) < 0.02, metrics["frequency_error_rel"]
 
 
-@pytest.mark.parametrize("level, wall", [(3.0, 0.0), (5.0, 0.0), (3.0, 0.05)])
-def test_production_wet_frequency_within_three_percent(tmp_path, level, wall):
+WET_RUNS = {"cantilever-wet-3m": (3.0, 0.0), "cantilever-wet-5m": (5.0, 0.0),
+            "cantilever-wet-3m-steel-pile": (3.0, 0.05)}
+
+
+@pytest.mark.parametrize("run", sorted(WET_RUNS))
+def test_production_wet_frequency_within_three_percent(run):
     """Added mass on the wetted length: partial (two-segment exact reference), fully wetted
     ((beta1 L)^2 with m + m_a), and a hollow steel pile."""
+    level, wall = WET_RUNS[run]
     extra = [] if wall == 0.0 else [f"structure.wall_thickness={wall}", "structure.E=2.1e11",
                                     "structure.nu=0.3", "structure.rho=7850.0"]
-    metrics = production("cantilever-uniform", tmp_path, 'structure.analysis="modal"',
-                         f"structure.still_water_level={level}", *extra)
+    metrics = recorded(run, "cantilever-uniform", 'structure.analysis="modal"',
+                       f"structure.still_water_level={level}", *extra)
     assert abs(metrics["frequency_error_rel"]) < 0.03, metrics["frequency_error_rel"]
 
 
@@ -85,10 +104,11 @@ def test_production_serial_and_two_ranks_agree(tmp_path):
 
 
 @pytest.mark.parametrize("case", ["cantilever-uniform", "cantilever-tip"])
-def test_mesh_convergence_table(case):
-    """P1 against P2; writes the table for docs/validation.md."""
+def test_mesh_convergence_table(case, tmp_path):
+    """P1 against P2; writes the table for docs/validation.md (only the table is kept: the
+    meshes stay in tmp_path)."""
     cfg = load_structure_config(CASES / case / "case.toml")
-    out = CASES / case / "output"
+    out = tmp_path
     result = mesh_convergence(cfg, out, {1: (0.125, 0.0625, 0.04), 2: (0.25, 0.125, 0.1, 0.0625)},
                               MPI.COMM_WORLD, log=lambda _: None)
     rows = {(r["degree"], r["mesh_size_m"]): r["tip_deflection_error_rel"] for r in result["rows"]}
@@ -98,4 +118,8 @@ def test_mesh_convergence_table(case):
     # P1 converges from below (locking), and is still far off at 20x the P2 cells.
     assert rows[(1, 0.125)] < rows[(1, 0.0625)] < rows[(1, 0.04)] < 0
     assert abs(rows[(1, 0.04)]) > 2 * abs(rows[(2, 0.1)])
-    assert (out / "mesh_convergence.md").exists()
+    assert result["provenance"]["git_revision"] != "unknown"
+    kept = VALIDATION_OUT / f"{case}-mesh-convergence"
+    kept.mkdir(parents=True, exist_ok=True)
+    for name in ("mesh_convergence.json", "mesh_convergence.md"):
+        shutil.copy(out / name, kept / name)
