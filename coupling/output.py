@@ -48,6 +48,7 @@ __all__ = [
     "OutputExistsError",
     "SnapshotWriter",
     "atomic_write_text",
+    "code_dirty",
     "prepare_output_dir",
     "provenance",
     "read_checkpoint",
@@ -828,6 +829,16 @@ def _git(repository: Path, *arguments: str) -> str | None:
     return completed.stdout.strip() if completed.returncode == 0 else None
 
 
+def code_dirty(repository: Path) -> bool | None:
+    """Whether tracked files that can change a result differ from the commit (``None`` when
+    git cannot tell). ``docs/`` does not count: it holds the committed run outputs
+    (docs/runs), the generated report (docs/validation.md, docs/img) and prose, none of which
+    a run reads, so regenerating the report between runs does not make the code dirty."""
+    status = _git(repository, "status", "--porcelain", "--untracked-files=no", "--", ".",
+                  ":(exclude)docs")
+    return None if status is None else bool(status)
+
+
 def provenance(threads: int) -> dict:
     """Describe where and with what a run was made, for ``summary.json``.
 
@@ -840,8 +851,8 @@ def provenance(threads: int) -> dict:
     -------
     dict
         ``git_revision`` (commit of the repository holding this package, or ``"unknown"``),
-        ``git_dirty`` (uncommitted changes to tracked files outside docs/runs; ``None`` if
-        unknown; untracked files
+        ``git_dirty`` (:func:`code_dirty`: uncommitted changes to tracked files outside
+        docs/; ``None`` if unknown; untracked files
         do not count, since a run's own outputs are untracked until they are committed),
         ``packages`` (name → version, ``None`` if not installed: python, numpy, numba, h5py,
         matplotlib, dolfinx, mpi4py, sphfsi), ``threads``, ``hostname``, ``platform``,
@@ -849,13 +860,7 @@ def provenance(threads: int) -> dict:
     """
     repository = Path(__file__).resolve().parent.parent
     revision = _git(repository, "rev-parse", "HEAD")
-    dirty: bool | None = None
-    if revision:
-        # Committed run outputs (docs/runs) are results, not code: a run rewriting its own
-        # folder does not make the code it ran dirty.
-        status = _git(repository, "status", "--porcelain", "--untracked-files=no", "--", ".",
-                      ":(exclude)docs/runs")
-        dirty = None if status is None else bool(status)
+    dirty = code_dirty(repository) if revision else None
     packages: dict[str, str | None] = {"python": platform.python_version()}
     for module, distributions in _PACKAGE_DISTRIBUTIONS.items():
         packages[module] = _package_version(module, distributions)

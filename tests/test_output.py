@@ -476,3 +476,28 @@ def test_progress_bar_on_terminal(capsys: pytest.CaptureFixture[str]) -> None:
     progress.close()
     err = capsys.readouterr().err
     assert "particle-steps/s" in err and "t=0.98 s" in err
+
+
+def test_code_dirty_ignores_docs_but_not_code(tmp_path) -> None:
+    """Regenerating docs/validation.md or a run folder in docs/runs leaves the code clean;
+    an edit to a source file or a case makes it dirty."""
+    import subprocess
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    for name in ("docs/validation.md", "docs/runs/a/summary.json", "coupling/x.py",
+                 "cases/c/case.toml"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("v1\n")
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "init")
+    assert output.code_dirty(tmp_path) is False
+    (tmp_path / "docs/validation.md").write_text("v2\n")
+    (tmp_path / "docs/runs/a/summary.json").write_text("v2\n")
+    assert output.code_dirty(tmp_path) is False
+    for name in ("coupling/x.py", "cases/c/case.toml"):
+        (tmp_path / name).write_text("v2\n")
+        assert output.code_dirty(tmp_path) is True
+        (tmp_path / name).write_text("v1\n")
