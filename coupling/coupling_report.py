@@ -4,6 +4,7 @@ number comes from a run's summary.json in docs/runs/."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +20,17 @@ PIER_RUNS = [("pier-current-oneway", "stiff", "one-way"),
 
 
 def loaded_runs(lines: list[str], load, missing, names):
-    """(name, summary) of each run in ``names`` that has a summary; a "missing" line for the
-    others, in order."""
+    """(name, summary) of each run in ``names`` that completed; a "missing" line for those
+    without a summary and a "not finished" line for those stopped early (an interrupted run
+    waiting for --resume), in order."""
     for name in names:
         s = load(name)
         if s is None:
             lines.append(missing(name))
+            continue
+        if s.get("status") != "completed":
+            lines.append(f"| {name} | not finished ({s.get('status')}: {s.get('reason', '')}, "
+                         f"t = {s.get('simulated_time_s', float('nan')):.4g} s) |")
             continue
         yield name, s
 
@@ -145,8 +151,10 @@ def plot_pier_tip(images: Path, runs: Path, names: dict) -> list[str]:
     series = {}
     for name, (pier, mode) in names.items():
         path = runs / name / "structure_top_displacement.csv"
-        # A run still going (or stopped) has a partial series and no summary yet.
-        if path.exists() and (runs / name / "summary.json").exists():
+        summary = runs / name / "summary.json"
+        # A run still going has no summary yet; a stopped one is not "completed".
+        if path.exists() and summary.exists() and json.loads(
+                summary.read_text()).get("status") == "completed":
             series.setdefault(pier, []).append(
                 (mode, np.genfromtxt(path, delimiter=",", names=True)))
     out = []
