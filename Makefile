@@ -2,6 +2,9 @@
 PY := .venv/bin/python
 SPHFSI := .venv/bin/sphfsi
 DEFAULT_CASE ?= cases/quickstart
+# make validate REUSE=1: check the runs already recorded in docs/runs (same configuration)
+# instead of repeating them; REUSE=only also skips the validations that would need a new run.
+REUSE ?= 0
 # OpenMPI refuses to run as root unless told; CI and these machines run as root.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
@@ -21,7 +24,7 @@ test: setup
 	$(PY) -m pytest -m "not validate" -q
 
 validate: setup
-	$(PY) -m pytest -m validate -q -p no:cacheprovider tests
+	SPHFSI_REUSE_RUNS=$(REUSE) $(PY) -m pytest -m validate -q -p no:cacheprovider tests
 	$(PY) -m coupling.validation_report
 
 bench: setup

@@ -13,7 +13,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from coupling.schema import ConfigError, build_section, option, section_to_dict
+from coupling.schema import (
+    ConfigError,
+    build_section,
+    option,
+    section_difference,
+    section_to_dict,
+)
 
 CASE_TYPES = ("dam_break", "hydrostatic", "tank", "flow", "poiseuille")
 #: case types whose domain is built by fluid.geometry.build_flow_domain (boundaries per axis)
@@ -540,6 +546,32 @@ class CaseConfig:
         if self.bodies:
             out["bodies"] = {name: section_to_dict(body) for name, body in self.bodies}
         return out
+
+    def recorded_difference(self, recorded: dict) -> str | None:
+        """The first key in which a run's recorded configuration (its summary.json ``config``,
+        :meth:`to_dict` read back) differs from this one, as ``"section.key: recorded vs
+        now"``; None when the two would run the same case. Keys and sections added to the
+        schema after the run count as equal where they hold their defaults
+        (:func:`coupling.schema.section_difference`)."""
+        for name in SECTIONS:
+            found = section_difference(recorded.get(name, {}), getattr(self, name), name)
+            if found:
+                return found
+        if (self.structure is None) != ("structure" not in recorded):
+            return "structure: present in only one of the two"
+        if self.structure is not None:
+            found = section_difference(recorded["structure"], self.structure, "structure")
+            if found:
+                return found
+        bodies = recorded.get("bodies", {})
+        if [name for name, _ in self.bodies] != list(bodies):
+            return f"bodies: {list(bodies)} recorded, {[n for n, _ in self.bodies]} now"
+        for name, body in self.bodies:
+            found = section_difference(bodies[name], body, f"bodies.{name}")
+            if found:
+                return found
+        unknown = set(recorded) - set(SECTIONS) - {"structure", "bodies"}
+        return f"{sorted(unknown)[0]}: recorded, no longer a section" if unknown else None
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:

@@ -195,6 +195,46 @@ def section_to_dict(obj: Any) -> dict:
     return out
 
 
+def _field_default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
+def _plain(value: Any) -> Any:
+    return section_to_dict(value) if dataclasses.is_dataclass(value) else _thaw(value)
+
+
+def section_difference(recorded: dict, obj: Any, prefix: str) -> str | None:
+    """The first key of section ``obj`` whose value differs from ``recorded`` (a section as
+    :func:`section_to_dict` wrote it, read back from JSON), as ``"key: recorded vs now"``;
+    None when they agree.
+
+    A key that ``recorded`` lacks was added to the schema after the record was written; it
+    agrees when ``obj`` holds its default, because a key is added with the default that keeps
+    the behaviour from before it existed. A recorded key the schema no longer has disagrees.
+    """
+    names = {f.name for f in dataclasses.fields(obj)}
+    for key in sorted(set(recorded) - names):
+        return f"{prefix}.{key}: {recorded[key]!r} recorded, no longer a key"
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        key = f"{prefix}.{f.name}"
+        if f.name not in recorded:
+            default = _field_default(f)
+            if default is dataclasses.MISSING or _plain(value) != _plain(default):
+                return f"{key}: not recorded, {_plain(value)!r} now"
+        elif dataclasses.is_dataclass(value) and isinstance(recorded[f.name], dict):
+            found = section_difference(recorded[f.name], value, key)
+            if found:
+                return found
+        elif _plain(value) != recorded[f.name]:
+            return f"{key}: {recorded[f.name]!r} recorded, {_plain(value)!r} now"
+    return None
+
+
 def _thaw(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_thaw(v) for v in value]

@@ -20,8 +20,66 @@ os.environ.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
 os.environ.setdefault("OMPI_MCA_rmaps_base_oversubscribe", "1")
 
 
+#: ``SPHFSI_REUSE_RUNS=1`` (``make validate REUSE=1``): a validation whose run is already recorded
+#: (completed, same configuration) checks that run instead of repeating hours of computation;
+#: ``only`` (``make validate REUSE=only``) also skips every validation that would need a new run.
+REUSE_RUNS_ENV = "SPHFSI_REUSE_RUNS"
+
+
+def _option_values(args: tuple[str, ...], option: str) -> list[str]:
+    return [args[i + 1] for i, a in enumerate(args[:-1]) if a == option]
+
+
+def find_recorded_run(args: tuple[str, ...]) -> tuple[Path | None, str]:
+    """(the ``--out`` folder, "") of ``sphfsi run|structure CASE ... --out OUT`` when it already
+    holds a completed run of the same case configuration, else (None, why not).
+
+    "The same" is the configuration that the code here resolves from CASE and the ``--set``
+    values (defaults included), compared with the ``config`` the run recorded in its
+    summary.json (:meth:`CaseConfig.recorded_difference`); a changed default or case file
+    therefore forces a new run. What the check cannot see is a change in the numerics since the
+    run's commit: the report names each run's commit for that reason. Stopped or failed runs
+    are never reused."""
+    import json
+
+    if len(args) < 2 or args[0] not in ("run", "structure") or "--resume" in args:
+        return None, f"'sphfsi {args[0] if args else ''}' is not a recorded run"
+    outs = _option_values(args, "--out")
+    if not outs:
+        return None, "no --out folder"
+    out = Path(outs[-1])
+    out = out if out.is_absolute() else REPO / out
+    path = out / "summary.json"
+    if not path.exists():
+        return None, f"no {path}"
+    summary = json.loads(path.read_text())
+    if summary.get("status") != "completed":
+        return None, f"{path}: status {summary.get('status')!r}"
+    from coupling.config import load_case
+
+    case_dir = Path(args[1]) if Path(args[1]).is_absolute() else REPO / args[1]
+    cfg = load_case(case_dir, _option_values(args, "--set"))
+    difference = cfg.recorded_difference(summary.get("config", {}))
+    return (None, f"{path}: another configuration ({difference})") if difference else (out, "")
+
+
+def recorded_run(args: tuple[str, ...]) -> Path | None:
+    """:func:`find_recorded_run`'s folder (None when there is no matching recorded run)."""
+    return find_recorded_run(args)[0]
+
+
 def sphfsi(*args: str, check: bool = False, timeout: float = 1800) -> subprocess.CompletedProcess:
-    """Run the real CLI in a subprocess, as a user would."""
+    """Run the real CLI in a subprocess, as a user would (or, with ``SPHFSI_REUSE_RUNS``,
+    stand in with the run already recorded in ``--out``: :func:`find_recorded_run`)."""
+    reuse = os.environ.get(REUSE_RUNS_ENV, "0")
+    if reuse in ("1", "only"):
+        out, why_not = find_recorded_run(args)
+        if out is not None:
+            message = f"sphfsi {' '.join(args)}: reused the completed run recorded in {out}\n"
+            sys.stderr.write(message)
+            return subprocess.CompletedProcess(["sphfsi", *args], 0, message, "")
+        if reuse == "only":
+            pytest.skip(f"{REUSE_RUNS_ENV}=only and no recorded run to check: {why_not}")
     exe = Path(sys.executable).with_name("sphfsi")
     proc = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout,
                           cwd=REPO)

@@ -1,0 +1,80 @@
+"""``make validate REUSE=1``: a recorded run stands in for a new one only when it completed with
+the configuration the code resolves now."""
+
+from __future__ import annotations
+
+import json
+
+from tests.conftest import CASES, REUSE_RUNS_ENV, recorded_run, sphfsi
+
+
+def _record(out, status="completed", *sets):
+    from coupling.config import load_case
+
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = load_case(CASES / "hydrostatic-2d", list(sets)).to_dict()
+    (out / "summary.json").write_text(json.dumps({"status": status, "config": cfg}))
+
+
+def test_a_completed_run_with_the_same_configuration_is_reused(tmp_path):
+    out = tmp_path / "run"
+    _record(out, "completed", "time.end=0.2")
+    args = ("run", str(CASES / "hydrostatic-2d"), "--out", str(out), "--force",
+            "--set", "time.end=0.2")
+    assert recorded_run(args) == out
+
+
+def test_another_configuration_or_an_unfinished_run_is_not_reused(tmp_path):
+    out = tmp_path / "run"
+    _record(out, "completed", "time.end=0.2")
+    base = ("run", str(CASES / "hydrostatic-2d"), "--out", str(out), "--force")
+    assert recorded_run(base) is None  # time.end differs from the case's
+    assert recorded_run((*base, "--set", "time.end=0.3")) is None
+    assert recorded_run(("run", str(CASES / "hydrostatic-2d"), "--force")) is None  # no --out
+    assert recorded_run((*base, "--set", "time.end=0.2", "--resume")) is None
+    _record(out, "failed", "time.end=0.2")
+    assert recorded_run((*base, "--set", "time.end=0.2")) is None
+
+
+def test_the_cli_helper_reuses_only_when_asked(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    _record(out, "completed", "time.end=0.2")
+    args = ("run", str(CASES / "hydrostatic-2d"), "--out", str(out), "--force",
+            "--set", "time.end=0.2")
+    monkeypatch.setenv(REUSE_RUNS_ENV, "1")
+    proc = sphfsi(*args)
+    assert proc.returncode == 0 and "reused the completed run" in proc.stdout
+    assert not (out / "run.log").exists()  # nothing was run
+
+
+def test_recorded_difference_names_the_first_key_that_differs():
+    from coupling.config import load_case
+
+    cfg = load_case(CASES / "cylinder-re100")
+    recorded = json.loads(json.dumps(cfg.to_dict()))
+    assert cfg.recorded_difference(recorded) is None
+    changed = json.loads(json.dumps(recorded))
+    changed["fluid"]["dp"] = 0.01
+    assert cfg.recorded_difference(changed) == "fluid.dp: 0.01 recorded, 0.005 now"
+    # A key added to the schema after the run agrees while it holds its default...
+    older = json.loads(json.dumps(recorded))
+    del older["bodies"]["cylinder"]["motion"]
+    del older["run"]
+    assert cfg.recorded_difference(older) is None
+    # ...and not once it is set; a key the schema dropped never agrees.
+    moving = load_case(CASES / "cylinder-re100", ["bodies.cylinder.motion=oscillation",
+                                                   "bodies.cylinder.motion_amplitude=[0,0.01]",
+                                                   "bodies.cylinder.motion_period=1.0"])
+    assert moving.recorded_difference(older).startswith("bodies.cylinder.motion")
+    dropped = json.loads(json.dumps(recorded))
+    dropped["fluid"]["old_key"] = 1
+    assert cfg.recorded_difference(dropped) == "fluid.old_key: 1 recorded, no longer a key"
+    assert cfg.recorded_difference({**recorded, "bodies": {}}).startswith("bodies:")
+
+
+def test_reuse_only_skips_what_would_need_a_new_run(tmp_path, monkeypatch):
+    import pytest
+
+    monkeypatch.setenv(REUSE_RUNS_ENV, "only")
+    with pytest.raises(pytest.skip.Exception, match="no recorded run to check"):
+        sphfsi("run", str(CASES / "hydrostatic-2d"), "--out", str(tmp_path / "none"), "--force")
