@@ -191,6 +191,7 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     kinds = {name: (pier, mode) for name, pier, mode in PIER_RUNS}
     rms = {}
+    partial = []
     for name, s in loaded_runs(lines, load, missing, kinds):
         pier, mode = kinds[name]
         st, c = s["metrics"]["structure"], s["metrics"]["coupling"]
@@ -200,12 +201,29 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
         # A structure run on another run's stored flow spent no fluid time of its own.
         fluid = (f"re-used: {Path(s['fluid_run']['path']).name}" if "fluid_run" in s
                  else f"{t.get('fluid') or 0:.0f}")
+        mark = ""
+        if "stress_sampled_every_windows" in st:
+            # Written before two-way runs took the stresses every window and carried their
+            # sums through resumes.
+            mark = " ¹"
+            resumed = s.get("steps_this_run", s.get("steps")) != s.get("steps")
+            partial.append(
+                f"¹ `{name}`: its peak stresses were sampled every "
+                f"{st['stress_sampled_every_windows']} coupling windows" + (
+                    f", and they, its fluid, structure and mapping seconds and its force "
+                    f"mismatch cover only the part after its resume (the last "
+                    f"{s['steps_this_run']} of {s['steps']} steps; the whole run's loop took "
+                    f"{s['loop_time_total_s']:.0f} s)" if resumed else "")
+                + ": the code of that run did not yet take them every window nor carry them "
+                "through a resume, so they are not comparable with the one-way row.")
         lines.append(
             f"| {name} | {pier} | {mode} | {per_d:.0f} | {st['tip_displacement_max_m']:.4g} | "
-            f"{st['tip_displacement_rms_m']:.4g} | {st['max_shear_stress_Pa']:.4g} | "
-            f"{st['max_von_mises_Pa']:.4g} | {c['max_force_mismatch_rel']:.1e} | "
-            f"{fluid} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
+            f"{st['tip_displacement_rms_m']:.4g} | {st['max_shear_stress_Pa']:.4g}{mark} | "
+            f"{st['max_von_mises_Pa']:.4g}{mark} | {c['max_force_mismatch_rel']:.1e} | "
+            f"{fluid}{mark} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
     lines.append("")
+    if partial:
+        lines += [*partial, ""]
     targets = {"stiff": "within 2 % of 1", "flexible": "differs from 1 by more than 10 %"}
     pairs = [pier for pier in targets if (pier, "one-way") in rms and (pier, "two-way") in rms]
     if pairs:

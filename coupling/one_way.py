@@ -30,7 +30,16 @@ from coupling.force_analysis import analysis_window
 from coupling.interface import InterfaceHistory
 from coupling.mapping import LoadMapping, relative_mismatch
 from coupling.recorder import INTERFACE_NAME
-from coupling.structure_stage import Log, _plot, _tip_probe, _vec, _write_csv, build_model
+from coupling.structure_stage import (
+    STRESS_COLUMNS,
+    STRESS_SERIES_NAME,
+    Log,
+    _plot,
+    _tip_probe,
+    _vec,
+    _write_csv,
+    build_model,
+)
 
 
 def _horizontal(vectors: np.ndarray) -> np.ndarray:
@@ -195,8 +204,7 @@ def _write_outputs(out_dir, t, tips, reactions, stresses, totals, case: CaseConf
                np.column_stack([t, tips]))
     _write_csv(out_dir / "structure_base_reaction.csv", ["t", "Fx", "Fy", "Fz", "Mx", "My", "Mz"],
                np.column_stack([t, reactions]))
-    _write_csv(out_dir / "structure_stress.csv", ["t", "max_von_mises_Pa", "max_shear_stress_Pa"],
-               np.column_stack([t, stresses]))
+    _write_csv(out_dir / STRESS_SERIES_NAME, list(STRESS_COLUMNS), np.column_stack([t, stresses]))
     _write_csv(out_dir / "interface_mapping.csv",
                ["t", "Fx_fluid", "Fy_fluid", "Fz_fluid", "Mx_fluid", "My_fluid", "Mz_fluid",
                 "Fx_structure", "Fy_structure", "Fz_structure", "Mx_structure", "My_structure",

@@ -353,7 +353,8 @@ def run_case(cfg: CaseConfig, out_dir: Path, *, resume: bool, log: logging.Logge
     if coupler is not None:
         coupler.close()
         if status == "completed":
-            metrics.update(coupler.metrics(out_dir, loop_time))
+            # The whole run's loop time: the couplers' own clocks survive resumes too.
+            metrics.update(coupler.metrics(out_dir, earlier_loop_time + loop_time))
     steps = sim.step_count - steps_at_start
     n = sim.particles.count
     summary = {

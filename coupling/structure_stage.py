@@ -222,6 +222,19 @@ def _frequency_reference(cfg: StructureConfig, added_mass: bool) -> tuple[float,
 
 
 # -- output helpers -------------------------------------------------------------------------------
+#: the per-frame (one-way) or per-window (two-way) peak stresses of the pier
+STRESS_SERIES_NAME = "structure_stress.csv"
+STRESS_COLUMNS = ("t", "max_von_mises_Pa", "max_shear_stress_Pa")
+
+
+def peak_stresses(path: pathlib.Path) -> dict[str, float]:
+    """``max_von_mises_Pa`` and ``max_shear_stress_Pa``: the largest values of a stress series
+    (:data:`STRESS_SERIES_NAME`), over every row, so over every part of a resumed run."""
+    data = np.atleast_1d(np.genfromtxt(path, delimiter=",", names=True))
+    return {"max_von_mises_Pa": float(np.max(data["max_von_mises_Pa"])),
+            "max_shear_stress_Pa": float(np.max(data["max_shear_stress_Pa"]))}
+
+
 def _write_csv(path: pathlib.Path, header: list[str], rows) -> None:
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)

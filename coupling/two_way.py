@@ -35,6 +35,9 @@ from fluid.forces import BodyForces
 from structure.rigid import SpringMassDamper, SpringParameters, SpringState
 
 MOTION_NAME = "structure_motion.csv"
+#: checkpoint key of a coupler's clocks (seconds in the structure and the mapping): wall time,
+#: so a run and its repeat differ there and nowhere else
+CLOCK_KEY = "coupling_clock_s"
 IMPLICIT_NO_RESUME = (
     "--resume of an implicit two-way run is not available (its checkpoints fall inside "
     "coupling windows); rerun it, or resume with coupling.scheme = 'explicit'.")
@@ -118,7 +121,37 @@ def iterate_window(sim, guess: np.ndarray, fluid_pass, structure_response, cfg,
     return guess, iterations, residual, omega, fluid_time
 
 
-class RigidSpringCoupling:
+class CouplingTotals:
+    """What a coupler sums over a run (its clocks, windows, largest load-mapping mismatches),
+    carried through checkpoints so that a resumed run reports the whole run."""
+
+    structure_time = 0.0
+    mapping_time = 0.0
+    windows = 0
+    force_mismatch = 0.0
+    moment_mismatch = 0.0
+
+    def _totals(self) -> dict[str, np.ndarray]:
+        # The clocks apart: they are not state, and differ between a run and its repeat.
+        return {"coupling_totals": np.array([self.windows, self.force_mismatch,
+                                             self.moment_mismatch], dtype=float),
+                CLOCK_KEY: np.array([self.structure_time, self.mapping_time])}
+
+    def _restore_totals(self, extra: dict) -> None:
+        """Continue the sums of the run that wrote the checkpoint (one written before they
+        were checkpointed leaves them at this run's own)."""
+        if "coupling_totals" in extra:
+            windows, force, moment = (float(x) for x in extra["coupling_totals"])
+            self.windows += int(windows)
+            self.force_mismatch = max(self.force_mismatch, force)
+            self.moment_mismatch = max(self.moment_mismatch, moment)
+        if CLOCK_KEY in extra:
+            structure, mapping = (float(x) for x in extra[CLOCK_KEY])
+            self.structure_time += structure
+            self.mapping_time += mapping
+
+
+class RigidSpringCoupling(CouplingTotals):
     """Explicit two-way coupling of one body of a Simulation with a mass–spring–damper."""
 
     def __init__(self, case: CaseConfig, sim, out_dir: Path, resume_time: float | None) -> None:
@@ -277,7 +310,8 @@ class RigidSpringCoupling:
         return {"coupling_spring": np.concatenate([[s.t], s.displacement, s.velocity,
                                                    s.acceleration, s.force]),
                 "coupling_window": np.concatenate([[self._window_start, self._weight],
-                                                   self._force_sum])}
+                                                   self._force_sum]),
+                **self._totals()}
 
     def restore_extra(self, sim, extra: dict) -> None:
         if self.implicit:
@@ -288,6 +322,7 @@ class RigidSpringCoupling:
         w = np.asarray(extra["coupling_window"])
         self._window_start, self._weight = float(w[0]), float(w[1])
         self._force_sum = w[2:5].copy()
+        self._restore_totals(extra)
         members = sim.body_members(self.body_id)
         tau = sim.time - self._window_start
         s = self.spring.state
@@ -425,7 +460,7 @@ def spring_one_way(case: CaseConfig, out_dir: Path) -> dict:
     return out
 
 
-class ElasticCoupling:
+class ElasticCoupling(CouplingTotals):
     """Two-way coupling of one body with the dolfinx model (serial structure): the 3D pier, or
     the 2D flag of a `cylinder-bar` body (only the bar behind its root deforms; the cylinder it
     is clamped to stays put). Explicit by default; ``coupling.scheme = "implicit"`` iterates
@@ -506,9 +541,15 @@ class ElasticCoupling:
         self.tip_probe = _tip_probe(self.model, st)
         self.series = CsvSeries(out_dir / "structure_top_displacement.csv",
                                 ["t", "ux", "uy", "uz"], resume_time=resume_time)
+        # Peak stresses from every window, as one-way does from every frame (sampled only with
+        # the XDMF fields, they missed the peaks: 13.4 kPa against one-way's 19.1 on the same
+        # stiff pier); a CSV, so that they also survive a resume.
+        from coupling.structure_stage import STRESS_COLUMNS, STRESS_SERIES_NAME
+
+        self.stress_series = CsvSeries(out_dir / STRESS_SERIES_NAME, list(STRESS_COLUMNS),
+                                       resume_time=resume_time)
         self.writer = self.model.writer(out_dir / "structure.xdmf")
         self.output_every = st.output_every
-        self.peak_stress = [0.0, 0.0]
         self._window_start = sim.time
         self.windows = 0
         self.force_mismatch = 0.0
@@ -563,8 +604,11 @@ class ElasticCoupling:
         self._window_start += self.window
         self.windows += 1
         self.series.append([self.solver.t, *self.tip_probe(self.solver.u)[0]])
+        von_mises, shear, _ = self.model.stress_fields()
+        self.stress_series.append([self.solver.t, self.model.max_abs(von_mises),
+                                   self.model.max_abs(shear)])
         if self.windows % self.output_every == 0:
-            self._fields()
+            self.writer.write(self.solver.t)
         self._move_body(sim)
 
     def after_step(self, sim) -> None:
@@ -637,13 +681,6 @@ class ElasticCoupling:
             self.iteration_log.append([sim.time, iterations, residual, omega])
             self.structure_time += time.perf_counter() - clock - fluid_time
 
-    def _fields(self) -> None:
-        """Stresses (peaks tracked) and the XDMF fields, every structure.output_every windows."""
-        von_mises, shear, _ = self.model.stress_fields()
-        self.peak_stress[0] = max(self.peak_stress[0], self.model.max_abs(von_mises))
-        self.peak_stress[1] = max(self.peak_stress[1], self.model.max_abs(shear))
-        self.writer.write(self.solver.t)
-
     def _move_body(self, sim) -> None:
         """Move the body to the pier's displacement; its velocity and acceleration are the
         window means (u_{n+1} − u_n)/Δt_c and (v_{n+1} − v_n)/Δt_c. The pier's own nodal v and a
@@ -671,7 +708,8 @@ class ElasticCoupling:
                 "coupling_window": np.array([self._window_start, self.solver.t,
                                              self.recorder._weight]),
                 "coupling_force_sum": self.recorder._sum.copy(),
-                "coupling_body_u": self._u_prev.copy(), "coupling_body_v": self._v_prev.copy()}
+                "coupling_body_u": self._u_prev.copy(), "coupling_body_v": self._v_prev.copy(),
+                **self._totals()}
 
     def restore_extra(self, sim, extra: dict) -> None:
         if self.implicit:
@@ -683,12 +721,14 @@ class ElasticCoupling:
         self.recorder._sum[:] = extra["coupling_force_sum"]
         self._u_prev = np.array(extra["coupling_body_u"])
         self._v_prev = np.array(extra["coupling_body_v"])
+        self._restore_totals(extra)
 
     def close(self) -> None:
         self.series.close()
+        self.stress_series.close()
         if self.iteration_log is not None:
             self.iteration_log.close()
-        self._fields()
+        self.writer.write(self.solver.t)
         self.writer.close()
 
     def metrics(self, out_dir: Path, fluid_time: float) -> dict:
@@ -696,7 +736,7 @@ class ElasticCoupling:
                              names=True)
         tips = np.column_stack([np.atleast_1d(data[c]) for c in ("ux", "uy", "uz")])
         horizontal = np.linalg.norm(tips[:, :2], axis=1)
-        from coupling.structure_stage import _plot
+        from coupling.structure_stage import STRESS_SERIES_NAME, _plot, peak_stresses
 
         t = np.atleast_1d(data["t"])
         _plot(out_dir / "structure_top_displacement.png",
@@ -721,9 +761,7 @@ class ElasticCoupling:
             "tip_displacement_rms_m": float(np.sqrt(np.mean(horizontal**2))),
             "tip_displacement_mean_m": [float(x) for x in tips.mean(axis=0)],
             "tip_displacement_std_m": [float(x) for x in tips.std(axis=0)],
-            "max_von_mises_Pa": self.peak_stress[0],
-            "max_shear_stress_Pa": self.peak_stress[1],
-            "stress_sampled_every_windows": self.output_every,
+            **peak_stresses(out_dir / STRESS_SERIES_NAME),
         })
         return {"structure": structure, "coupling": {
             "mode": "two-way", "scheme": "implicit" if self.implicit else "explicit",

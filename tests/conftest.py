@@ -90,8 +90,8 @@ def sphfsi(*args: str, check: bool = False, timeout: float = 1800) -> subprocess
 
 
 def assert_same_checkpoint(first: Path, second: Path) -> tuple[dict, dict]:
-    """Two checkpoints hold the same step, time and arrays, bit for bit; returns their
-    attributes."""
+    """Two checkpoints hold the same step, time and arrays, bit for bit (all but the couplers'
+    wall-clock seconds); returns their attributes."""
     from coupling.output import read_checkpoint
 
     a_state, a_attrs, a_extra = read_checkpoint(first)
@@ -100,8 +100,11 @@ def assert_same_checkpoint(first: Path, second: Path) -> tuple[dict, dict]:
     assert a_attrs["time"] == b_attrs["time"]
     for name in a_state:
         np.testing.assert_array_equal(a_state[name], b_state[name], err_msg=name)
+    from coupling.two_way import CLOCK_KEY
+
     for name in a_extra:
-        np.testing.assert_array_equal(a_extra[name], b_extra[name], err_msg=name)
+        if name != CLOCK_KEY:  # wall-clock seconds, not state
+            np.testing.assert_array_equal(a_extra[name], b_extra[name], err_msg=name)
     return a_attrs, b_attrs
 
 

@@ -179,6 +179,15 @@ def test_coarse_fsi1_resume_is_bitwise(fsi_coarse, tmp_path):
     a = np.genfromtxt(full / "structure_top_displacement.csv", delimiter=",", names=True)
     b = np.genfromtxt(out / "structure_top_displacement.csv", delimiter=",", names=True)
     np.testing.assert_array_equal(a["uy"], b["uy"])
+    # The peak stresses (every window) and the window count are the whole run's, not the
+    # resumed part's.
+    assert (full / "structure_stress.csv").read_text() == (out / "structure_stress.csv").read_text()
+    whole, resumed = (json.loads((d / "summary.json").read_text())["metrics"] for d in (full, out))
+    for key in ("max_von_mises_Pa", "max_shear_stress_Pa"):
+        assert resumed["structure"][key] == whole["structure"][key] > 0.0
+    assert resumed["coupling"]["windows"] == whole["coupling"]["windows"]
+    assert resumed["coupling"]["max_force_mismatch_rel"] == whole["coupling"][
+        "max_force_mismatch_rel"]
 
 
 def run_fsi1_production(name: str, *sets: str) -> dict:

@@ -152,6 +152,9 @@ def test_two_way_resume_is_bitwise(viv_coarse, tmp_path):
     assert_same_checkpoint(full / "checkpoint.h5", out / "checkpoint.h5")
     a, b = ((d / "structure_motion.csv").read_text() for d in (full, out))
     assert a == b
+    whole, resumed = (json.loads((d / "summary.json").read_text())["metrics"]["coupling"]
+                      for d in (full, out))
+    assert resumed["windows"] == whole["windows"] > 0  # the whole run's, not the resumed part's
 
 
 def test_rigid_spring_config_errors(tmp_path):
