@@ -36,6 +36,11 @@ def _fluid_inside_tank(out: Path, tank: list[float], dp: float) -> bool:
     """No fluid particle crossed a wall: every one lies inside the tank (the top is open)."""
     import h5py
 
+    if not (out / "checkpoint.h5").exists():
+        # A run recorded in docs/runs and reused (make validate REUSE=1) keeps no checkpoint:
+        # it is git-ignored.
+        pytest.skip(f"{out / 'checkpoint.h5'} is not here (checkpoints are not committed): the "
+                    "particle positions this check reads need the run itself, without REUSE")
     with h5py.File(out / "checkpoint.h5") as f:
         pos = f["position"][...]
         kind = f["kind"][...]
