@@ -232,6 +232,11 @@ def test_stiff_pier_two_way_matches_one_way_coarse(tmp_path):
     assert set(two["coupling"]["time_s"]) == {"fluid", "structure", "mapping"}
 
 
+#: U* = 7 had not saturated by 12 s (measured: A/D 0.280 over 8-12 s, growth +0.17); over
+#: 16-20 s it has (growth -0.002), so its run is 20 s long.
+VIV_LONGER = {7.0: ("time.end=20.0", "metrics.analysis_window=[16.0,20.0]")}
+
+
 @pytest.mark.validate
 @pytest.mark.parametrize("u_star", [3.0, 4.0, 5.0, 6.0, 7.0, 8.0])
 def test_viv_sweep_production(u_star):
@@ -242,6 +247,8 @@ def test_viv_sweep_production(u_star):
     out = VALIDATION_OUT / f"viv-re100-ustar-{u_star:g}"
     args = ["run", str(CASES / "viv-re100"), "--out", str(out), "--force", "--set",
             f"structure.reduced_velocity={u_star}"]
+    for item in VIV_LONGER.get(u_star, ()):
+        args += ["--set", item]
     sphfsi(*args, check=True, timeout=4 * 3600)
     viv = json.loads((out / "summary.json").read_text())["metrics"]["viv"]
     assert viv["reduced_velocity"] == pytest.approx(u_star)
