@@ -175,6 +175,11 @@ def plot_pier_tip(images: Path, runs: Path, names: dict) -> list[str]:
     return out
 
 
+def _body_cell(summary: dict, key: str) -> str:
+    value = summary.get("metrics", {}).get("bodies", {}).get("pier", {}).get(key)
+    return "–" if value is None else f"{value:.3f}"
+
+
 def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
     lines += ["## One-way against two-way on the 3D pier", "",
               "The same current on a stiff pier (`cases/pier-current-oneway`, fN ≫ shedding) "
@@ -185,10 +190,16 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
               "(`sphfsi structure --from-fluid --fluid-run`; the fluid inputs are checked "
               "equal). Target: the stiff pier's two-way tip response within "
               "2 % of one-way; the flexible one differs measurably.", "",
+              "Mean Cd, Cl amplitude and St are the pier's, over the same window. On the stiff "
+              "pier, whose motion (about 1e-7 m, 1e-5 dp) cannot change the flow, their "
+              "difference between the one-way and two-way runs measures how much one "
+              "realisation of this wake differs from another: the two runs start identically "
+              "and part at the first window, where the moved particles perturb the flow, and "
+              "the turbulent wake amplifies that.", "",
               "| run | pier | mode | D/dp | tip max (m) | tip rms (m) | peak shear (Pa) | "
-              "peak von Mises (Pa) | force mismatch | fluid s | structure s | mapping s | "
-              "commit |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "peak von Mises (Pa) | mean Cd | Cl amplitude | St | force mismatch | fluid s | "
+              "structure s | mapping s | commit |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     kinds = {name: (pier, mode) for name, pier, mode in PIER_RUNS}
     rms = {}
     partial = []
@@ -219,7 +230,9 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
         lines.append(
             f"| {name} | {pier} | {mode} | {per_d:.0f} | {st['tip_displacement_max_m']:.4g} | "
             f"{st['tip_displacement_rms_m']:.4g} | {st['max_shear_stress_Pa']:.4g}{mark} | "
-            f"{st['max_von_mises_Pa']:.4g}{mark} | {c['max_force_mismatch_rel']:.1e} | "
+            f"{st['max_von_mises_Pa']:.4g}{mark} | {_body_cell(s, 'cd_mean')} | "
+            f"{_body_cell(s, 'cl_amplitude')} | {_body_cell(s, 'strouhal')} | "
+            f"{c['max_force_mismatch_rel']:.1e} | "
             f"{fluid}{mark} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
     lines.append("")
     if partial:
