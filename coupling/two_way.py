@@ -548,7 +548,7 @@ class ElasticCoupling(CouplingTotals):
 
         self.stress_series = CsvSeries(out_dir / STRESS_SERIES_NAME, list(STRESS_COLUMNS),
                                        resume_time=resume_time)
-        self.writer = self.model.writer(out_dir / "structure.xdmf")
+        self.writer = self.model.writer(out_dir / "structure.xdmf", resume_time=resume_time)
         self.output_every = st.output_every
         self._window_start = sim.time
         self.windows = 0

@@ -32,6 +32,7 @@ References
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -608,9 +609,9 @@ class ElasticModel:
         local = float(np.abs(owned).max()) if owned.size else 0.0
         return float(self.comm.allreduce(local, op=MPI.MAX))
 
-    def writer(self, path: str | Path) -> FieldWriter:
+    def writer(self, path: str | Path, resume_time: float | None = None) -> FieldWriter:
         """An XDMF writer of the displacement and stress fields (see :class:`FieldWriter`)."""
-        return FieldWriter(self, path)
+        return FieldWriter(self, path, resume_time=resume_time)
 
 
 class PointEvaluator:
@@ -865,9 +866,15 @@ class FieldWriter:
     coordinate element), cell fields (DG0) on the cells. dolfinx's own ``XDMFFile`` is not
     used: in 0.5.2 it pulls nodes back through a Newton iteration that fails on coarse
     curved meshes. Collective: every rank must call :meth:`write`.
+
+    With ``resume_time`` an earlier series on the same mesh continues: its frames at times
+    ``<= resume_time`` are kept, later ones dropped, and new frames follow them (a resumed run's
+    fields are then the whole run's). Without it, or when the file holds another mesh or no
+    frame times (written before they were stored), a new series replaces the file.
     """
 
-    def __init__(self, model: ElasticModel, path: str | Path):
+    def __init__(self, model: ElasticModel, path: str | Path, *,
+                 resume_time: float | None = None):
         self.model = model
         self.comm = model.comm
         self.path = Path(path)
@@ -906,9 +913,48 @@ class FieldWriter:
             topology = np.searchsorted(unique, np.concatenate([p[2] for p in parts]))
             self._num_cells = len(topology)
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            with h5py.File(self.h5_path, "w") as h5:
-                h5["Mesh/geometry"] = coordinates
-                h5["Mesh/topology"] = topology.astype(np.int64)
+            topology = topology.astype(np.int64)
+            if resume_time is None or not self._continue(coordinates, topology, resume_time):
+                with h5py.File(self.h5_path, "w") as h5:
+                    h5["Mesh/geometry"] = coordinates
+                    h5["Mesh/topology"] = topology
+
+    def _continue(self, coordinates: np.ndarray, topology: np.ndarray,
+                  resume_time: float) -> bool:
+        """Keep the frames at t <= resume_time of the series already in the file (rank 0);
+        False when there is none on this mesh to continue."""
+        import h5py
+
+        if not self.h5_path.exists():
+            return False
+        with h5py.File(self.h5_path, "a") as h5:
+            if "Mesh/topology" not in h5 or not (
+                    h5["Mesh/topology"].shape == topology.shape
+                    and np.array_equal(h5["Mesh/topology"][...], topology)
+                    and np.array_equal(h5["Mesh/geometry"][...], coordinates)):
+                return False
+            if "Time" in h5:
+                times = h5["Time"][...]
+            elif self.path.exists():  # written before the times went into the HDF5 file
+                times = np.array([float(t) for t in re.findall(
+                    r'<Time Value="([^"]+)"/>', self.path.read_text())])
+            else:
+                return False
+            keep = int(np.searchsorted(times, resume_time, side="right"))
+            for name, group in h5.get("Function", {}).items():
+                for step in [k for k in group if int(k) >= keep]:
+                    del group[step]
+                if keep:
+                    data = group[str(keep - 1)]
+                    centre = data.attrs.get("center", "Node" if data.shape[0] == len(
+                        coordinates) and data.shape[0] != len(topology) else "Cell")
+                    self._fields[name] = (str(centre), data.shape[1])
+            if "Time" in h5:
+                del h5["Time"]
+            h5["Time"] = times[:keep]
+            self._times = [float(t) for t in times[:keep]]
+        self._write_xml()
+        return True
 
     def _nodal_values(self, function: fem.Function) -> np.ndarray:
         space = function.function_space
@@ -956,7 +1002,11 @@ class FieldWriter:
                 else:
                     data = np.concatenate(parts)
                 h5[f"Function/{name}/{step}"] = data
+                h5[f"Function/{name}/{step}"].attrs["center"] = centre
                 self._fields[name] = (centre, data.shape[1])
+            if "Time" in h5:
+                del h5["Time"]
+            h5["Time"] = np.asarray(self._times)
         self._write_xml()
 
     def write(self, t: float) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -188,6 +189,12 @@ def test_coarse_fsi1_resume_is_bitwise(fsi_coarse, tmp_path):
     assert resumed["coupling"]["windows"] == whole["coupling"]["windows"]
     assert resumed["coupling"]["max_force_mismatch_rel"] == whole["coupling"][
         "max_force_mismatch_rel"]
+    # The XDMF fields keep the frames written before the stop (here the stopped run's last
+    # one, at 0.15 s) and hold every frame of the uninterrupted run.
+    def frames(d):
+        return re.findall(r'<Time Value="([^"]+)"/>', (d / "structure.xdmf").read_text())
+
+    assert "0.15" in frames(out) and set(frames(full)) <= set(frames(out))
 
 
 def run_fsi1_production(name: str, *sets: str) -> dict:

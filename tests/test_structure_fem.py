@@ -7,6 +7,7 @@ structure, compared with beam theory (``../shared/references/README.md`` section
 from __future__ import annotations
 
 import math
+import re
 
 import meshio
 import numpy as np
@@ -318,6 +319,54 @@ def test_xdmf_fields_open_with_meshio(tmp_path, model):
     # Bending stress at the clamped root: sigma = M c / I with M = q L^2 / 2.
     root = 1e4 * L**2 / 2 * (D / 2) / BEAM.section.second_moment
     assert 0.5 * root < cell_data["von_mises_stress"][0].max() < 1.5 * root
+
+
+def test_xdmf_series_continues_after_a_resume(tmp_path, model):
+    """A writer given resume_time keeps the frames up to it and appends after them; frames
+    after it (written past the checkpoint before a crash) are dropped."""
+    load = uniform_line_load(model)
+    model.solve_static(load)
+    path = tmp_path / "fields.xdmf"
+    with model.writer(path) as writer:
+        for t in (0.0, 1.0, 2.0):
+            writer.write(t)
+    first = model.u.x.array.copy()
+    model.u.x.array[:] *= 2.0
+    with model.writer(path, resume_time=1.0) as writer:
+        writer.write(1.5)
+    COMM.barrier()
+    if COMM.rank != 0:
+        return
+    with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
+        reader.read_points_cells()
+        times, tops = [], []
+        for k in range(reader.num_steps):
+            t, point_data, _ = reader.read_data(k)
+            times.append(t)
+            tops.append(np.abs(point_data["displacement"]).max())
+    assert times == [0.0, 1.0, 1.5]
+    assert tops[0] == pytest.approx(np.abs(first).max(), rel=1e-12)
+    assert tops[2] == pytest.approx(2.0 * tops[0], rel=1e-12)
+    # A file written before the frame times and centres were stored in the HDF5 continues
+    # too (they are read back from the XDMF and the array shapes).
+    import h5py
+
+    with h5py.File(path.with_suffix(".h5"), "a") as h5:
+        del h5["Time"]
+        for group in h5["Function"].values():
+            for data in group.values():
+                del data.attrs["center"]
+    with model.writer(path, resume_time=1.2) as writer:
+        writer.write(2.5)
+    text = path.read_text()
+    assert re.findall(r'<Time Value="([^"]+)"/>', text) == ["0", "1", "2.5"]
+    assert text.count('Center="Cell"') == 3 * 3 and text.count('Center="Node"') == 3
+    # Without resume_time the series starts again.
+    with model.writer(path) as writer:
+        writer.write(3.0)
+    with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
+        reader.read_points_cells()
+        assert reader.num_steps == 1
 
 
 def test_plane_strain_bar_tip_load(tmp_path):
