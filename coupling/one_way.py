@@ -31,6 +31,8 @@ from coupling.interface import InterfaceHistory
 from coupling.mapping import LoadMapping, relative_mismatch
 from coupling.recorder import INTERFACE_NAME
 from coupling.structure_stage import (
+    REACTION_COLUMNS,
+    REACTION_SERIES_NAME,
     STRESS_COLUMNS,
     STRESS_SERIES_NAME,
     Log,
@@ -202,7 +204,7 @@ def _dynamic_history(cfg, model, times, tractions, load_vector, record, writer, 
 def _write_outputs(out_dir, t, tips, reactions, stresses, totals, case: CaseConfig) -> None:
     _write_csv(out_dir / "structure_top_displacement.csv", ["t", "ux", "uy", "uz"],
                np.column_stack([t, tips]))
-    _write_csv(out_dir / "structure_base_reaction.csv", ["t", "Fx", "Fy", "Fz", "Mx", "My", "Mz"],
+    _write_csv(out_dir / REACTION_SERIES_NAME, list(REACTION_COLUMNS),
                np.column_stack([t, reactions]))
     _write_csv(out_dir / STRESS_SERIES_NAME, list(STRESS_COLUMNS), np.column_stack([t, stresses]))
     _write_csv(out_dir / "interface_mapping.csv",

@@ -227,6 +227,21 @@ STRESS_SERIES_NAME = "structure_stress.csv"
 STRESS_COLUMNS = ("t", "max_von_mises_Pa", "max_shear_stress_Pa")
 
 
+#: the base reaction (force and moment about the base centre the pier pushes into its support)
+REACTION_SERIES_NAME = "structure_base_reaction.csv"
+REACTION_COLUMNS = ("t", "Fx", "Fy", "Fz", "Mx", "My", "Mz")
+
+
+def peak_reactions(path: pathlib.Path) -> dict[str, float]:
+    """``base_reaction_max_N`` and ``base_moment_max_Nm``: the largest horizontal (x, y) base
+    force and moment of a reaction series (:data:`REACTION_SERIES_NAME`), over every row, as
+    one-way reports them (for the vertical pier, the base shear and bending moment; a 2D bar's
+    bending moment is Mz, which the series holds)."""
+    data = np.atleast_1d(np.genfromtxt(path, delimiter=",", names=True))
+    return {"base_reaction_max_N": float(np.max(np.hypot(data["Fx"], data["Fy"]))),
+            "base_moment_max_Nm": float(np.max(np.hypot(data["Mx"], data["My"])))}
+
+
 def peak_stresses(path: pathlib.Path) -> dict[str, float]:
     """``max_von_mises_Pa`` and ``max_shear_stress_Pa``: the largest values of a stress series
     (:data:`STRESS_SERIES_NAME`), over every row, so over every part of a resumed run."""

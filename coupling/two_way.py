@@ -544,10 +544,17 @@ class ElasticCoupling(CouplingTotals):
         # Peak stresses from every window, as one-way does from every frame (sampled only with
         # the XDMF fields, they missed the peaks: 13.4 kPa against one-way's 19.1 on the same
         # stiff pier); a CSV, so that they also survive a resume.
-        from coupling.structure_stage import STRESS_COLUMNS, STRESS_SERIES_NAME
+        from coupling.structure_stage import (
+            REACTION_COLUMNS,
+            REACTION_SERIES_NAME,
+            STRESS_COLUMNS,
+            STRESS_SERIES_NAME,
+        )
 
         self.stress_series = CsvSeries(out_dir / STRESS_SERIES_NAME, list(STRESS_COLUMNS),
                                        resume_time=resume_time)
+        self.reaction_series = CsvSeries(out_dir / REACTION_SERIES_NAME, list(REACTION_COLUMNS),
+                                         resume_time=resume_time)
         self.writer = self.model.writer(out_dir / "structure.xdmf", resume_time=resume_time)
         self.output_every = st.output_every
         self._window_start = sim.time
@@ -607,6 +614,8 @@ class ElasticCoupling(CouplingTotals):
         von_mises, shear, _ = self.model.stress_fields()
         self.stress_series.append([self.solver.t, self.model.max_abs(von_mises),
                                    self.model.max_abs(shear)])
+        force, moment = self.solver.base_reaction()
+        self.reaction_series.append([self.solver.t, *force, *moment])
         if self.windows % self.output_every == 0:
             self.writer.write(self.solver.t)
         self._move_body(sim)
@@ -726,6 +735,7 @@ class ElasticCoupling(CouplingTotals):
     def close(self) -> None:
         self.series.close()
         self.stress_series.close()
+        self.reaction_series.close()
         if self.iteration_log is not None:
             self.iteration_log.close()
         self.writer.write(self.solver.t)
@@ -736,7 +746,13 @@ class ElasticCoupling(CouplingTotals):
                              names=True)
         tips = np.column_stack([np.atleast_1d(data[c]) for c in ("ux", "uy", "uz")])
         horizontal = np.linalg.norm(tips[:, :2], axis=1)
-        from coupling.structure_stage import STRESS_SERIES_NAME, _plot, peak_stresses
+        from coupling.structure_stage import (
+            REACTION_SERIES_NAME,
+            STRESS_SERIES_NAME,
+            _plot,
+            peak_reactions,
+            peak_stresses,
+        )
 
         t = np.atleast_1d(data["t"])
         _plot(out_dir / "structure_top_displacement.png",
@@ -762,6 +778,7 @@ class ElasticCoupling(CouplingTotals):
             "tip_displacement_mean_m": [float(x) for x in tips.mean(axis=0)],
             "tip_displacement_std_m": [float(x) for x in tips.std(axis=0)],
             **peak_stresses(out_dir / STRESS_SERIES_NAME),
+            **peak_reactions(out_dir / REACTION_SERIES_NAME),
         })
         return {"structure": structure, "coupling": {
             "mode": "two-way", "scheme": "implicit" if self.implicit else "explicit",

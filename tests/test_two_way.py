@@ -217,12 +217,16 @@ def run_pier(case, out, *sets):
 def test_stiff_pier_two_way_matches_one_way_coarse(tmp_path):
     """A stiff pier barely moves, so feeding its motion back cannot change the flow: the
     two-way tip history (Newmark every window on the window's mean load) and the one-way one
-    (Newmark over the stored history, the same windows and step) agree within 2 %."""
+    (Newmark over the stored history, the same windows and step) agree within 2 %, and so do
+    their peak stresses and base reactions."""
     one = run_pier("pier-current-oneway", tmp_path / "one")
     two = run_pier("pier-current-oneway", tmp_path / "two", "coupling.mode=two-way")
     assert two["coupling"]["mode"] == "two-way" and one["coupling"]["mode"] == "one-way"
     assert two["coupling"]["max_force_mismatch_rel"] < 1e-10
-    for key in ("tip_displacement_max_m", "tip_displacement_rms_m"):
+    # The peaks too: two-way takes the stresses and the base reaction every window, as
+    # one-way does at every stored frame.
+    for key in ("tip_displacement_max_m", "tip_displacement_rms_m", "max_von_mises_Pa",
+                "max_shear_stress_Pa", "base_reaction_max_N", "base_moment_max_Nm"):
         assert two["structure"][key] == pytest.approx(one["structure"][key], rel=0.02), key
     a = np.genfromtxt(tmp_path / "one" / "structure_top_displacement.csv", delimiter=",",
                       names=True)
