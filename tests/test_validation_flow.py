@@ -237,9 +237,13 @@ def test_cylinder_re100_speed_against_accuracy(per_d, integrator):
     """The runs of the speed-versus-accuracy table: each must shed (a clear spectral peak).
     D/40 would take about 8 h on 2 cores (4× the particles and 2× the steps of D/20), past the
     2 h a production run may take here, so the study stops at D/20."""
-    out = VALIDATION_OUT / f"cylinder-re100-d-over-dp-{per_d}-{integrator}"
-    s = run_case("cylinder-re100", out, f"fluid.dp={0.1 / per_d}",
-                 f"time.integrator={integrator}", "output.snapshots=false")
+    if (per_d, integrator) == (20, "verlet"):
+        # The production case itself (D/20, Verlet): the table's row is that run.
+        s = run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100")
+    else:
+        out = VALIDATION_OUT / f"cylinder-re100-d-over-dp-{per_d}-{integrator}"
+        s = run_case("cylinder-re100", out, f"fluid.dp={0.1 / per_d}",
+                     f"time.integrator={integrator}", "output.snapshots=false")
     assert body(s)["spectrum_peak_quality"] > 20
 
 
