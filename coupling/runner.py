@@ -214,9 +214,16 @@ def coupling_hint(cfg: CaseConfig, coupler) -> str:
         ratio = f"density ratio ρs/ρf = {st.rho / cfg.fluid.rho0:.3g}"
     else:
         ratio = f"mass ratio m* = {coupler.info.get('mass_ratio', float('nan')):.3g}"
-    return (f"Also possible with two-way explicit coupling at {ratio} and window "
+    hint = (f"Also possible with two-way explicit coupling at {ratio} and window "
             f"coupling.interval = {cfg.coupling.interval:g} s: the added-mass instability of "
             "staggered coupling; use coupling.scheme = 'implicit' or a shorter window.")
+    if st.model == "elastic" and st.time_integrator == "newmark":
+        hint += (" Or the structure's undamped high modes: with structure.time_integrator = "
+                 "'newmark' (no numerical damping) the noisy fluid load rings them, and their "
+                 "window-mean accelerations enter the wall pressure; use "
+                 "structure.time_integrator = 'generalized_alpha' with "
+                 "structure.rho_infinity = 0 (cases/pier-lockin).")
+    return hint
 
 
 def make_coupler(cfg: CaseConfig, sim: Simulation, out_dir: Path, resume_time: float | None):
@@ -225,7 +232,14 @@ def make_coupler(cfg: CaseConfig, sim: Simulation, out_dir: Path, resume_time: f
         return None
     from coupling.two_way import ElasticCoupling, RigidSpringCoupling
 
-    cls = ElasticCoupling if cfg.structure.model == "elastic" else RigidSpringCoupling
+    st = cfg.structure
+    if st.model == "elastic" and st.analysis == "dynamic" and st.time_integrator == "newmark":
+        logging.getLogger("sphfsi").warning(
+            "two-way elastic coupling with structure.time_integrator = 'newmark' (no numerical "
+            "damping): the structure's high modes, which no coupling window resolves, reach the "
+            "fluid through the wall velocity and acceleration; 'generalized_alpha' with "
+            "structure.rho_infinity = 0 damps them and leaves the low modes (cases/pier-lockin)")
+    cls = ElasticCoupling if st.model == "elastic" else RigidSpringCoupling
     return cls(cfg, sim, out_dir, resume_time)
 
 

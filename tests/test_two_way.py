@@ -327,6 +327,23 @@ def test_pier_one_way_against_two_way_production(case, stiff):
         assert abs(ratio - 1.0) > 0.10
 
 
+def test_unstable_two_way_elastic_hint_names_the_undamped_integrator():
+    """The diagnostic of an unstable explicit elastic run points at Newmark's undamped high
+    modes (measured on pier-lockin: window-mean accelerations up to 92 m/s² in the wall
+    pressure, fixed by generalised-α with ρ∞ = 0), and not when the case already damps them."""
+    from types import SimpleNamespace
+
+    from coupling.runner import coupling_hint
+
+    explicit = SimpleNamespace(implicit=False)
+    newmark = load_case(CASES / "pier-lockin", ["coupling.mode=two-way",
+                                                "structure.time_integrator=newmark"])
+    assert "structure.time_integrator = 'generalized_alpha'" in coupling_hint(newmark, explicit)
+    damped = load_case(CASES / "pier-lockin", ["coupling.mode=two-way"])
+    hint = coupling_hint(damped, explicit)
+    assert "added-mass" in hint and "generalized_alpha" not in hint
+
+
 def test_low_mass_ratio_needs_the_implicit_scheme(tmp_path):
     """m* = 0.05 (m_a/m = 20) with a 0.01 s window: the explicit scheme goes unstable (the
     added-mass instability of staggered coupling; measured: the guard stops it at t ≈ 0.14 s)
