@@ -232,8 +232,8 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
             f"{st['tip_displacement_rms_m']:.4g} | {st['max_shear_stress_Pa']:.4g}{mark} | "
             f"{st['max_von_mises_Pa']:.4g}{mark} | {_body_cell(s, 'cd_mean')} | "
             f"{_body_cell(s, 'cl_amplitude')} | {_body_cell(s, 'strouhal')} | "
-            f"{c['max_force_mismatch_rel']:.1e} | "
-            f"{fluid}{mark} | {t['structure']:.1f} | {t['mapping']:.1f} | {rev(s)} |")
+            f"{c['max_force_mismatch_rel']:.1e}{mark} | "
+            f"{fluid}{mark} | {t['structure']:.1f}{mark} | {t['mapping']:.1f}{mark} | {rev(s)} |")
     lines.append("")
     if partial:
         lines += [*partial, ""]

@@ -237,15 +237,25 @@ def peak_reactions(path: pathlib.Path) -> dict[str, float]:
     force and moment of a reaction series (:data:`REACTION_SERIES_NAME`), over every row, as
     one-way reports them (for the vertical pier, the base shear and bending moment; a 2D bar's
     bending moment is Mz, which the series holds)."""
-    data = np.atleast_1d(np.genfromtxt(path, delimiter=",", names=True))
+    data = _series(path)
+    if data.size == 0:
+        return {"base_reaction_max_N": 0.0, "base_moment_max_Nm": 0.0}
     return {"base_reaction_max_N": float(np.max(np.hypot(data["Fx"], data["Fy"]))),
             "base_moment_max_Nm": float(np.max(np.hypot(data["Mx"], data["My"])))}
+
+
+def _series(path: pathlib.Path) -> np.ndarray:
+    """A CSV series as a structured array (empty when it holds only its header)."""
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    return np.atleast_1d(data) if data.dtype.names else np.empty(0)
 
 
 def peak_stresses(path: pathlib.Path) -> dict[str, float]:
     """``max_von_mises_Pa`` and ``max_shear_stress_Pa``: the largest values of a stress series
     (:data:`STRESS_SERIES_NAME`), over every row, so over every part of a resumed run."""
-    data = np.atleast_1d(np.genfromtxt(path, delimiter=",", names=True))
+    data = _series(path)
+    if data.size == 0:
+        return {"max_von_mises_Pa": 0.0, "max_shear_stress_Pa": 0.0}
     return {"max_von_mises_Pa": float(np.max(data["max_von_mises_Pa"])),
             "max_shear_stress_Pa": float(np.max(data["max_shear_stress_Pa"]))}
 

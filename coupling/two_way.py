@@ -539,8 +539,11 @@ class ElasticCoupling(CouplingTotals):
             self.solver = self.model.dynamic(self.window, st.time_integrator, st.rho_infinity)
         self.self_weight = self.model.gravity_load(st.load.gravity)
         self.tip_probe = _tip_probe(self.model, st)
+        # The structure's rows carry its own clock, which can end a window an ulp past the
+        # fluid's (the checkpoint's) time: the cut-off allows for that.
+        cut = None if resume_time is None else resume_time + 1e-6 * self.window
         self.series = CsvSeries(out_dir / "structure_top_displacement.csv",
-                                ["t", "ux", "uy", "uz"], resume_time=resume_time)
+                                ["t", "ux", "uy", "uz"], resume_time=cut)
         # Peak stresses from every window, as one-way does from every frame (sampled only with
         # the XDMF fields, they missed the peaks: 13.4 kPa against one-way's 19.1 on the same
         # stiff pier); a CSV, so that they also survive a resume.
@@ -552,10 +555,11 @@ class ElasticCoupling(CouplingTotals):
         )
 
         self.stress_series = CsvSeries(out_dir / STRESS_SERIES_NAME, list(STRESS_COLUMNS),
-                                       resume_time=resume_time)
+                                       resume_time=cut)
         self.reaction_series = CsvSeries(out_dir / REACTION_SERIES_NAME, list(REACTION_COLUMNS),
-                                         resume_time=resume_time)
-        self.writer = self.model.writer(out_dir / "structure.xdmf", resume_time=resume_time)
+                                         resume_time=cut)
+        self.writer = self.model.writer(out_dir / "structure.xdmf", resume_time=cut)
+        self._last_field_time: float | None = None
         self.output_every = st.output_every
         self._window_start = sim.time
         self.windows = 0
@@ -591,6 +595,20 @@ class ElasticCoupling(CouplingTotals):
         vector.destroy()
         self._window_start = sim.time
         self.series.append([sim.time, *self.tip_probe(self.solver.u)[0]])
+        self._record_peaks()
+
+    def _record_peaks(self) -> None:
+        """The peak stresses and the base reaction of the structure's current state."""
+        von_mises, shear, _ = self.model.stress_fields()
+        self.stress_series.append([self.solver.t, self.model.max_abs(von_mises),
+                                   self.model.max_abs(shear)])
+        force, moment = self.solver.base_reaction()
+        self.reaction_series.append([self.solver.t, *force, *moment])
+
+    def _write_fields(self) -> None:
+        if self._last_field_time != self.solver.t:
+            self.writer.write(self.solver.t)
+            self._last_field_time = self.solver.t
 
     def _accumulate(self, sim) -> None:
         _, pressure, viscous = self.forces.particle_forces(self.body_id)
@@ -611,13 +629,9 @@ class ElasticCoupling(CouplingTotals):
         self._window_start += self.window
         self.windows += 1
         self.series.append([self.solver.t, *self.tip_probe(self.solver.u)[0]])
-        von_mises, shear, _ = self.model.stress_fields()
-        self.stress_series.append([self.solver.t, self.model.max_abs(von_mises),
-                                   self.model.max_abs(shear)])
-        force, moment = self.solver.base_reaction()
-        self.reaction_series.append([self.solver.t, *force, *moment])
+        self._record_peaks()
         if self.windows % self.output_every == 0:
-            self.writer.write(self.solver.t)
+            self._write_fields()
         self._move_body(sim)
 
     def after_step(self, sim) -> None:
@@ -738,7 +752,7 @@ class ElasticCoupling(CouplingTotals):
         self.reaction_series.close()
         if self.iteration_log is not None:
             self.iteration_log.close()
-        self.writer.write(self.solver.t)
+        self._write_fields()
         self.writer.close()
 
     def metrics(self, out_dir: Path, fluid_time: float) -> dict:

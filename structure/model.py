@@ -927,6 +927,13 @@ class FieldWriter:
 
         if not self.h5_path.exists():
             return False
+        try:
+            return self._continue_file(h5py, coordinates, topology, resume_time)
+        except OSError:  # damaged by the crash that is being resumed from: start again
+            return False
+
+    def _continue_file(self, h5py, coordinates: np.ndarray, topology: np.ndarray,
+                       resume_time: float) -> bool:
         with h5py.File(self.h5_path, "a") as h5:
             if "Mesh/topology" not in h5 or not (
                     h5["Mesh/topology"].shape == topology.shape
@@ -940,14 +947,18 @@ class FieldWriter:
                     r'<Time Value="([^"]+)"/>', self.path.read_text())])
             else:
                 return False
-            keep = int(np.searchsorted(times, resume_time, side="right"))
+            # The XDMF's times are rounded to 12 digits: a frame at the resume time stays.
+            keep = int(np.searchsorted(times, resume_time + 1e-9 * max(1.0, abs(resume_time)),
+                                       side="right"))
             for name, group in h5.get("Function", {}).items():
                 for step in [k for k in group if int(k) >= keep]:
                     del group[step]
                 if keep:
                     data = group[str(keep - 1)]
-                    centre = data.attrs.get("center", "Node" if data.shape[0] == len(
-                        coordinates) and data.shape[0] != len(topology) else "Cell")
+                    # Files from before the centre was stored: only the displacement is
+                    # nodal in what write() writes.
+                    centre = data.attrs.get("center",
+                                            "Node" if name == "displacement" else "Cell")
                     self._fields[name] = (str(centre), data.shape[1])
             if "Time" in h5:
                 del h5["Time"]

@@ -55,6 +55,17 @@ def find_recorded_run(args: tuple[str, ...]) -> tuple[Path | None, str]:
     summary = json.loads(path.read_text())
     if summary.get("status") != "completed":
         return None, f"{path}: status {summary.get('status')!r}"
+    # The command that wrote it: a structure stage records its own argv apart from the
+    # fluid run's.
+    argv = (summary.get("structure_provenance") or summary.get("provenance") or {}).get(
+        "argv", [])
+    if len(argv) > 1 and argv[1] != args[0]:
+        return None, f"{path}: written by 'sphfsi {argv[1]}', not 'sphfsi {args[0]}'"
+    wanted = _option_values(args, "--fluid-run")
+    if wanted:
+        used = summary.get("fluid_run", {}).get("path")
+        if used is None or (REPO / used).resolve() != (REPO / wanted[-1]).resolve():
+            return None, f"{path}: on the fluid run {used!r}, not {wanted[-1]!r}"
     from coupling.config import load_case
 
     case_dir = Path(args[1]) if Path(args[1]).is_absolute() else REPO / args[1]

@@ -78,3 +78,29 @@ def test_reuse_only_skips_what_would_need_a_new_run(tmp_path, monkeypatch):
     monkeypatch.setenv(REUSE_RUNS_ENV, "only")
     with pytest.raises(pytest.skip.Exception, match="no recorded run to check"):
         sphfsi("run", str(CASES / "hydrostatic-2d"), "--out", str(tmp_path / "none"), "--force")
+
+
+def test_another_command_or_fluid_run_is_not_reused(tmp_path):
+    out = tmp_path / "run"
+    _record(out, "completed", "time.end=0.2")
+    summary = json.loads((out / "summary.json").read_text())
+    summary["provenance"] = {"argv": ["sphfsi", "run", "cases/hydrostatic-2d"]}
+    (out / "summary.json").write_text(json.dumps(summary))
+    base = (str(CASES / "hydrostatic-2d"), "--out", str(out), "--force", "--set", "time.end=0.2")
+    assert recorded_run(("run", *base)) == out
+    assert recorded_run(("structure", *base)) is None
+    summary["structure_provenance"] = {"argv": ["sphfsi", "structure", "x"]}
+    summary["fluid_run"] = {"path": str(tmp_path / "flow-a")}
+    (out / "summary.json").write_text(json.dumps(summary))
+    assert recorded_run(("structure", *base, "--fluid-run", str(tmp_path / "flow-a"))) == out
+    assert recorded_run(("structure", *base, "--fluid-run", str(tmp_path / "flow-b"))) is None
+
+
+def test_without_reuse_the_cli_really_runs(tmp_path, monkeypatch):
+    """SPHFSI_REUSE_RUNS=0 runs the CLI even where a matching run is recorded."""
+    out = tmp_path / "run"
+    _record(out, "completed", "time.end=0.2")
+    monkeypatch.setenv(REUSE_RUNS_ENV, "0")
+    proc = sphfsi("run", str(CASES / "hydrostatic-2d"), "--out", str(out),
+                  "--set", "time.end=0.2")  # no --force: the real CLI refuses the full folder
+    assert proc.returncode != 0 and "reused" not in proc.stdout
