@@ -41,6 +41,8 @@ from coupling.structure_stage import (
     _vec,
     _write_csv,
     build_model,
+    reaction_peaks,
+    stress_peaks,
 )
 
 
@@ -145,10 +147,8 @@ def structure_from_history(case: CaseConfig, out_dir: pathlib.Path,
         "tip_displacement_rms_m": float(np.sqrt(np.mean(horizontal**2))),
         "tip_displacement_mean_m": _vec(tips.mean(axis=0)),
         "tip_displacement_std_m": _vec(tips.std(axis=0)),
-        "max_von_mises_Pa": float(stresses[:, 0].max()),
-        "max_shear_stress_Pa": float(stresses[:, 1].max()),
-        "base_reaction_max_N": float(_horizontal(reactions[:, :3]).max()),
-        "base_moment_max_Nm": float(_horizontal(reactions[:, 3:]).max()),
+        **stress_peaks(stresses),
+        **reaction_peaks(reactions),
         "solver": model.solver_info(),
     })
     timings.update(model.timings)

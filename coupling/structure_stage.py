@@ -233,15 +233,21 @@ REACTION_COLUMNS = ("t", "Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
 
 def peak_reactions(path: pathlib.Path) -> dict[str, float]:
-    """``base_reaction_max_N`` and ``base_moment_max_Nm``: the largest horizontal (x, y) base
-    force and moment of a reaction series (:data:`REACTION_SERIES_NAME`), over every row, as
-    one-way reports them (for the vertical pier, the base shear and bending moment; a 2D bar's
-    bending moment is Mz, which the series holds)."""
+    """:func:`reaction_peaks` of a reaction series (:data:`REACTION_SERIES_NAME`), over every
+    row, so over every part of a resumed run (zeros for a series with no rows)."""
     data = _series(path)
-    if data.size == 0:
-        return {"base_reaction_max_N": 0.0, "base_moment_max_Nm": 0.0}
-    return {"base_reaction_max_N": float(np.max(np.hypot(data["Fx"], data["Fy"]))),
-            "base_moment_max_Nm": float(np.max(np.hypot(data["Mx"], data["My"])))}
+    rows = (np.column_stack([data[c] for c in REACTION_COLUMNS[1:]]) if data.size
+            else np.zeros((1, 6)))
+    return reaction_peaks(rows)
+
+
+def reaction_peaks(reactions: np.ndarray) -> dict[str, float]:
+    """``base_reaction_max_N`` and ``base_moment_max_Nm`` of (n, 6) rows [F, M]: the largest
+    horizontal (x, y) base force and moment (for the vertical pier, the base shear and bending
+    moment; a 2D bar's bending moment is Mz, which the series holds)."""
+    r = np.atleast_2d(reactions)
+    return {"base_reaction_max_N": float(np.max(np.hypot(r[:, 0], r[:, 1]))),
+            "base_moment_max_Nm": float(np.max(np.hypot(r[:, 3], r[:, 4])))}
 
 
 def _series(path: pathlib.Path) -> np.ndarray:
@@ -251,13 +257,18 @@ def _series(path: pathlib.Path) -> np.ndarray:
 
 
 def peak_stresses(path: pathlib.Path) -> dict[str, float]:
-    """``max_von_mises_Pa`` and ``max_shear_stress_Pa``: the largest values of a stress series
-    (:data:`STRESS_SERIES_NAME`), over every row, so over every part of a resumed run."""
+    """:func:`stress_peaks` of a stress series (:data:`STRESS_SERIES_NAME`), over every row, so
+    over every part of a resumed run (zeros for a series with no rows)."""
     data = _series(path)
-    if data.size == 0:
-        return {"max_von_mises_Pa": 0.0, "max_shear_stress_Pa": 0.0}
-    return {"max_von_mises_Pa": float(np.max(data["max_von_mises_Pa"])),
-            "max_shear_stress_Pa": float(np.max(data["max_shear_stress_Pa"]))}
+    rows = (np.column_stack([data[c] for c in STRESS_COLUMNS[1:]]) if data.size
+            else np.zeros((1, 2)))
+    return stress_peaks(rows)
+
+
+def stress_peaks(stresses: np.ndarray) -> dict[str, float]:
+    """``max_von_mises_Pa`` and ``max_shear_stress_Pa`` of (n, 2) rows [von Mises, shear]."""
+    s = np.atleast_2d(stresses)
+    return {"max_von_mises_Pa": float(s[:, 0].max()), "max_shear_stress_Pa": float(s[:, 1].max())}
 
 
 def _write_csv(path: pathlib.Path, header: list[str], rows) -> None:

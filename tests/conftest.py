@@ -90,7 +90,10 @@ def sphfsi(*args: str, check: bool = False, timeout: float = 1800) -> subprocess
             sys.stderr.write(message)
             return subprocess.CompletedProcess(["sphfsi", *args], 0, message, "")
         if reuse == "only":
-            pytest.skip(f"{REUSE_RUNS_ENV}=only and no recorded run to check: {why_not}")
+            pytest.skip(f"environment, not a validation miss: {REUSE_RUNS_ENV}=only checks "
+                        f"recorded runs, and there is no recorded run to check ({why_not}); "
+                        "its target and last measured number are in its test and in "
+                        "docs/validation.md")
     exe = Path(sys.executable).with_name("sphfsi")
     proc = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout,
                           cwd=REPO)

@@ -39,8 +39,9 @@ def _fluid_inside_tank(out: Path, tank: list[float], dp: float) -> bool:
     if not (out / "checkpoint.h5").exists():
         # A run recorded in docs/runs and reused (make validate REUSE=1) keeps no checkpoint:
         # it is git-ignored.
-        pytest.skip(f"{out / 'checkpoint.h5'} is not here (checkpoints are not committed): the "
-                    "particle positions this check reads need the run itself, without REUSE")
+        pytest.skip(f"environment, not a validation miss: {out / 'checkpoint.h5'} is not here "
+                    "(checkpoints are not committed), and the no-leak check reads its particle "
+                    "positions; run this validation without REUSE to check it")
     with h5py.File(out / "checkpoint.h5") as f:
         pos = f["position"][...]
         kind = f["kind"][...]
