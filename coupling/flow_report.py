@@ -18,6 +18,8 @@ BANDS = {
     "cylinder-re200": {"cd_mean": (1.17, 1.40), "cl_amplitude": (0.50, 0.75),
                        "strouhal": (0.19, 0.20)},
 }
+#: a case's run with the first scheme, where it is not named ``<case>-cubic``
+FIRST_SCHEME_RUNS = {"cylinder-re100": "cylinder-re100-d-over-dp-20-verlet-cubic"}
 RE100_REFERENCE = {"cd_mean": 1.355, "strouhal": 0.1675}  # band centres
 CURRENTS = ["current-re214", "current-re1e4", "current-re5e4", "current-re1e5"]
 #: the 2D Table 3 runs, then the 3D ones (no resolved 3D run at Re 214)
@@ -37,6 +39,14 @@ def _band_mark(value, band) -> str:
         return "–"
     ok = band[0] <= value <= band[1]
     return f"{value:.3f} {'(in band)' if ok else '(MISSED)'}"
+
+
+def _scheme(summary: dict) -> str:
+    """The kernel, h/dp and shifting a run used: the scheme matters as much as D/dp here."""
+    fluid = summary["config"]["fluid"]
+    kernel = {"cubic_spline": "cubic", "wendland_c2": "Wendland C2"}.get(fluid["kernel"],
+                                                                         fluid["kernel"])
+    return f"{kernel}, h = {fluid['h_factor']:g} dp, shifting {fluid['shifting']}"
 
 
 def _dp_per_d(summary: dict) -> float:
@@ -88,23 +98,30 @@ def cylinder_section(lines: list[str], load, missing, rev, pct) -> None:
               "published bands from ../shared/references (Re 20: Cd 2.00–2.22; Re 100: Cd "
               "1.33–1.38, Cl amplitude 0.25–0.34, St 0.160–0.175; Re 200: Cd 1.17–1.40, Cl "
               "amplitude 0.50–0.75, St 0.19–0.20).", "",
-              "| run | D/dp | integrator | mean Cd | Cl amplitude | Cl rms | St | window (s) | "
-              "wall time | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for run in ("cylinder-re20", "cylinder-re100", "cylinder-re200"):
-        s = load(run)
-        if s is None:
-            lines.append(missing(run))
-            continue
-        b = s["metrics"]["bodies"]["cylinder"]
-        band = BANDS[run]
-        st = _band_mark(b["strouhal"], band["strouhal"]) if "strouhal" in band else "steady"
-        amp = (_band_mark(b["cl_amplitude"], band["cl_amplitude"]) if "cl_amplitude" in band
-               else _num(b["cl_amplitude"]))
-        lines.append(
-            f"| {run} | {_dp_per_d(s):.0f} | {s['config']['time']['integrator']} | "
-            f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {amp} | {_num(b['cl_rms'])} | "
-            f"{st} | {b['analysis_window_s']} | {s['wall_time_s']:.0f} s | {rev(s)} |")
+              "Each case's run first; a `-cubic` row is the same case with the first scheme "
+              "(cubic spline, h = 1.3 dp, no shifting), kept for comparison.", "",
+              "| run | D/dp | scheme | integrator | mean Cd | Cl amplitude | Cl rms | St | "
+              "window (s) | wall time | commit |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for case in ("cylinder-re20", "cylinder-re100", "cylinder-re200"):
+        for run in (case, FIRST_SCHEME_RUNS.get(case, f"{case}-cubic")):
+            s = load(run)
+            if s is None:
+                if run == case:
+                    lines.append(missing(run))
+                continue
+            _cylinder_row(lines, run, s, BANDS[case], rev)
     lines.append("")
+
+
+def _cylinder_row(lines: list[str], run: str, s: dict, band: dict, rev) -> None:
+    b = s["metrics"]["bodies"]["cylinder"]
+    st = _band_mark(b["strouhal"], band["strouhal"]) if "strouhal" in band else "steady"
+    amp = (_band_mark(b["cl_amplitude"], band["cl_amplitude"]) if "cl_amplitude" in band
+           else _num(b["cl_amplitude"]))
+    lines.append(
+        f"| {run} | {_dp_per_d(s):.0f} | {_scheme(s)} | {s['config']['time']['integrator']} | "
+        f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {amp} | {_num(b['cl_rms'])} | "
+        f"{st} | {b['analysis_window_s']} | {s['wall_time_s']:.0f} s | {rev(s)} |")
 
 
 def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path) -> None:
@@ -113,29 +130,29 @@ def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path
               "the trade a user makes: particles, steps and wall time on the 2-core machine.",
               "A spectral-peak quality below about 20 means no clear shedding (the St of that "
               "row is noise).", "",
-              "| D/dp | integrator | particles | steps | wall time | mean Cd | Cd error | "
-              "St | St error | peak quality | commit |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| scheme | D/dp | integrator | particles | steps | wall time | mean Cd | "
+              "Cd error | Cl amplitude | St | St error | peak quality | commit |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     found = False
-    # The production run (cylinder-re100: D/20, Verlet) is the study's D/20 Verlet point.
-    names = sorted(p.name for p in runs.glob("cylinder-re100-d-over-dp-*"))
-    if (runs / "cylinder-re100" / "summary.json").exists() and not (
-            runs / "cylinder-re100-d-over-dp-20-verlet").exists():
-        names.append("cylinder-re100")
-    for name in names:
+    rows = []
+    # The production run (cylinder-re100: D/15, Verlet) is the study's D/15 Verlet point.
+    for name in ["cylinder-re100", *(p.name for p in runs.glob("cylinder-re100-d-over-dp-*"))]:
         s = load(name)
         if s is None:
             continue
         found = True
-        if s.get("status") != "completed":
-            continue
+        if s.get("status") == "completed":
+            rows.append(((_scheme(s), _dp_per_d(s), s["config"]["time"]["integrator"]), s))
+    for (scheme, per_d, integrator), s in sorted(rows, key=lambda row: row[0]):
         b = s["metrics"]["bodies"]["cylinder"]
         cd_err = (b["cd_mean"] - RE100_REFERENCE["cd_mean"]) / RE100_REFERENCE["cd_mean"]
         st_err = (b["strouhal"] - RE100_REFERENCE["strouhal"]) / RE100_REFERENCE["strouhal"]
         lines.append(
-            f"| {_dp_per_d(s):.0f} | {s['config']['time']['integrator']} | "
+            f"| {scheme} | {per_d:.0f} | {integrator} | "
             f"{s['particles']['total']} | {s['steps']} | {s['wall_time_s']:.0f} s | "
-            f"{b['cd_mean']:.3f} | {pct(cd_err)} | {_num(b['strouhal'])} | {pct(st_err)} | "
+            f"{b['cd_mean']:.3f} | {pct(cd_err)} | "
+            f"{_band_mark(b['cl_amplitude'], BANDS['cylinder-re100']['cl_amplitude'])} | "
+            f"{_num(b['strouhal'])} | {pct(st_err)} | "
             f"{b['spectrum_peak_quality']:.0f} | {rev(s)} |")
     if not found:
         lines.append(missing("cylinder-re100-d-over-dp-*"))

@@ -192,58 +192,82 @@ def _check_shedding(s: dict, bands: dict) -> None:
         assert in_band(b[key], band), f"{key} = {b[key]:.4f}, band {band}"
 
 
+#: The cylinder cases' first scheme, kept as the "-cubic" rows of the comparison: the cubic
+#: spline at h = 1.3 dp without shifting (the cases now use Wendland C2, h = 2 dp, Lind shifting).
+FIRST_SCHEME = ("fluid.kernel=cubic_spline", "fluid.h_factor=1.3", "fluid.shifting=none")
+#: Production validations read forces, not fields: the particle snapshots are off (numerics
+#: unchanged; the snapshot writer sets no time step).
+NO_SNAPSHOTS = "output.snapshots=false"
+
+
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/20 with Verlet (commit e7d884d, 4567 s on 2 busy cores): it sheds "
-    "(spectral peak quality 159) but weakly and slowly: mean Cd 1.328 (band 1.33-1.38, 0.2 % "
-    "below its edge), Cl amplitude 0.142 (band 0.25-0.34) and St 0.147 (band 0.160-0.175); "
-    "the lift amplitude had saturated (0.11-0.14 in each second from 3 s on). A wake that "
-    "sheds like Re 60-70 says the scheme's dissipation (Molteni delta = 0.1 density "
-    "diffusion, 2 particles across the boundary layer of about 0.1 D) lowers the effective "
-    "Re; D/10 did not shed at all. D/40 (about 8 h here) is the next step."))
 def test_cylinder_re100_production():
-    _check_shedding(run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100"), RE100)
+    """D/15, Wendland C2 at h = 2 dp with Lind shifting, Verlet. Measured (commit 9796ba3,
+    2684 s on 2 cores): mean Cd 1.363, Cl amplitude 0.281, St 0.169, spectral peak quality 7817,
+    fluid mass -0.26 %. The first scheme (cubic spline, no shifting) missed Cl and St even at
+    D/20 (0.142, 0.147 in 4567 s): its excess dissipation (tests/test_taylor_green.py)."""
+    _check_shedding(run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100", NO_SNAPSHOTS),
+                    RE100)
 
 
 @pytest.mark.validate
 @pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/20 with Verlet (commit 400ab44+dirty, 4417 s on 2 partly busy "
-    "cores): mean Cd 1.256 (band 1.17-1.40), Cl amplitude 0.307 (band 0.50-0.75), St "
-    "0.180 (band 0.19-0.20), spectral peak quality 500. As at Re 100, the wake sheds "
-    "weaker and slower than the published 2D results: the scheme's dissipation at D/20 "
-    "lowers the effective Reynolds number."))
+    "Measured at D/20 with Verlet and the first scheme (cubic spline, no shifting; commit "
+    "400ab44+dirty, 4417 s on 2 partly busy cores): mean Cd 1.256 (band 1.17-1.40), Cl "
+    "amplitude 0.307 (band 0.50-0.75), St 0.180 (band 0.19-0.20), spectral peak quality 500. "
+    "The D/15 Wendland run of the case's present scheme is in progress."))
 def test_cylinder_re200_production():
-    _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200"), RE200)
-
-
-NO_SHEDDING_D10 = pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/10 with Verlet (commit 385b7bb, 485 s): no vortex shedding in 60 D/U — the "
-    "filtered lift spectrum has no clear peak (quality 6.0, Cl amplitude 0.095) and mean Cd is "
-    "1.13 against 1.33-1.38. The wake stays steady: at D/10 the boundary layer (about 0.5 D "
-    "at Re 100) has five particles and the scheme's dissipation keeps the effective Re below "
-    "the onset of shedding. D/20 in a smaller domain did shed (St 0.151 at 40 D/U)."))
+    _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200", NO_SNAPSHOTS),
+                    RE200)
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("per_d, integrator", [
-    pytest.param(10, "verlet", marks=NO_SHEDDING_D10),
-    pytest.param(10, "symplectic", marks=pytest.mark.xfail(strict=True, reason=(
-        "Measured at D/10 with Symplectic (commit 400ab44+dirty, 1177 s on busy cores): no "
-        "clear shedding either (spectral peak quality 12), mean Cd 1.146; the integrator does "
-        "not change the D/10 verdict (see the Verlet row)."))),
-    (15, "verlet"),
-    (20, "verlet"), (20, "symplectic")])
-def test_cylinder_re100_speed_against_accuracy(per_d, integrator):
-    """The runs of the speed-versus-accuracy table: each must shed (a clear spectral peak).
-    D/40 would take about 8 h on 2 cores (4× the particles and 2× the steps of D/20), past the
-    2 h a production run may take here, so the study stops at D/20."""
-    if (per_d, integrator) == (20, "verlet"):
-        # The production case itself (D/20, Verlet): the table's row is that run.
-        s = run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100")
+@pytest.mark.xfail(strict=True, reason=(
+    "The first scheme (cubic spline, no shifting) at D/20 with Verlet (commit 400ab44+dirty, "
+    "4417 s on 2 partly busy cores): mean Cd 1.256 (band 1.17-1.40), Cl amplitude 0.307 (band "
+    "0.50-0.75), St 0.180 (band 0.19-0.20), spectral peak quality 500: the wake sheds weaker "
+    "and slower than the published 2D results, because the scheme's dissipation lowers the "
+    "effective Reynolds number (a Re 100 Taylor-Green vortex decays at 2.5 nu)."))
+def test_cylinder_re200_first_scheme():
+    """Kept so that the comparison row of docs/validation.md stays a checked run."""
+    _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-cubic",
+                             "fluid.dp=0.005", *FIRST_SCHEME), RE200)
+
+
+NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
+    "Measured at D/10 with Verlet and the first scheme (cubic spline, no shifting; commit "
+    "385b7bb, 485 s): no vortex shedding in 60 D/U: the filtered lift spectrum has no clear "
+    "peak (quality 6.0, Cl amplitude 0.095) and mean Cd is 1.13 against 1.33-1.38. The wake "
+    "stays steady: at D/10 the boundary layer (about 0.5 D at Re 100) has five particles and "
+    "the scheme's dissipation keeps the effective Re below the onset of shedding."))
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("per_d, integrator, scheme", [
+    (10, "verlet", "case"),
+    (10, "symplectic", "case"),
+    (15, "verlet", "case"),
+    pytest.param(10, "verlet", "cubic", marks=NO_SHEDDING_D10_CUBIC),
+    pytest.param(10, "symplectic", "cubic", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured at D/10 with Symplectic and the first scheme (commit 400ab44+dirty, 1177 s "
+        "on busy cores): no clear shedding either (spectral peak quality 12), mean Cd 1.146; "
+        "the integrator does not change the D/10 verdict (see the Verlet row)."))),
+    (15, "verlet", "cubic"),
+    (20, "verlet", "cubic")])
+def test_cylinder_re100_speed_against_accuracy(per_d, integrator, scheme):
+    """The runs of the speed-versus-accuracy table, with the case's scheme (Wendland C2,
+    h = 2 dp, Lind shifting) and the first one (cubic spline, h = 1.3 dp, no shifting): each
+    must shed (a clear spectral peak). Wendland at D/20 would take about 1.8 h here ((20/15)³
+    the D/15 cost), cubic at D/40 about 8 h."""
+    if (per_d, integrator, scheme) == (15, "verlet", "case"):
+        s = run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100", NO_SNAPSHOTS)
     else:
-        out = VALIDATION_OUT / f"cylinder-re100-d-over-dp-{per_d}-{integrator}"
+        suffix, sets = ("", ()) if scheme == "case" else ("-cubic", FIRST_SCHEME)
+        # The cubic D/20 Verlet run was the case's production run then, with its snapshots.
+        snapshots = () if (per_d, scheme) == (20, "cubic") else (NO_SNAPSHOTS,)
+        out = VALIDATION_OUT / f"cylinder-re100-d-over-dp-{per_d}-{integrator}{suffix}"
         s = run_case("cylinder-re100", out, f"fluid.dp={0.1 / per_d}",
-                     f"time.integrator={integrator}", "output.snapshots=false")
+                     f"time.integrator={integrator}", *snapshots, *sets)
     assert body(s)["spectrum_peak_quality"] > 20
 
 
