@@ -212,10 +212,16 @@ def test_cylinder_re100_production():
 
 @pytest.mark.validate
 @pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/20 with Verlet and the first scheme (cubic spline, no shifting; commit "
-    "400ab44+dirty, 4417 s on 2 partly busy cores): mean Cd 1.256 (band 1.17-1.40), Cl "
-    "amplitude 0.307 (band 0.50-0.75), St 0.180 (band 0.19-0.20), spectral peak quality 500. "
-    "The D/15 Wendland run of the case's present scheme is in progress."))
+    "Measured at D/15 with Wendland C2 (h = 2 dp), Lind shifting and Verlet (commit 0801bcd, "
+    "3202 s on 2 cores, partly beside a test run): mean Cd 1.018 (band 1.17-1.40), Cl "
+    "amplitude 0.260 (band 0.50-0.75), St 0.208 (band 0.19-0.20), spectral peak quality 4808, "
+    "fluid mass -0.06 %. The viscous drag is about right (Cd 0.26); the pressure drag is low "
+    "(0.74, about 1.0 published). A low Cd and Cl with a high St is the signature of a wake "
+    "that separates late and narrow. Suspected cause: near-wall resolution. The boundary "
+    "layer at Re 200 is about 0.7 times as thick as at Re 100, where this scheme is in all "
+    "three bands at D/15, and the kernel support 2h is 0.27 D. The first scheme at D/20 "
+    "(cylinder-re200-cubic) was closer on Cd and Cl (1.256, 0.307) and missed St low (0.180). "
+    "Next: Wendland at D/20, about 2 h here."))
 def test_cylinder_re200_production():
     _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200", NO_SNAPSHOTS),
                     RE200)
