@@ -219,8 +219,9 @@ def test_cylinder_re100_production():
     "(0.74, about 1.0 published), and the time-mean front-to-base pressure difference on the "
     "body is 1.60 q against 1.75 q for this scheme at Re 100 and 1.79 q for the first scheme "
     "at Re 200 (published 2D base suction grows from Re 100 to 200). A low Cd and Cl with a "
-    "high St is the signature of a wake that separates late and narrow. Suspected cause: "
-    "near-wall resolution. The boundary "
+    "high St is the signature of a wake that separates late and narrow; the same scheme at "
+    "Re 100 shows it when D/dp falls from 15 to 10 (Cd 1.363 to 1.073, Cl amplitude 0.281 to "
+    "0.093, St 0.169 to 0.178). Suspected cause: near-wall resolution. The boundary "
     "layer at Re 200 is about 0.7 times as thick as at Re 100, where this scheme is in all "
     "three bands at D/15, and the kernel support 2h is 0.27 D. The first scheme at D/20 "
     "(cylinder-re200-cubic) was closer on Cd and Cl (1.256, 0.307) and missed St low (0.180). "
@@ -253,6 +254,8 @@ NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
 
 @pytest.mark.validate
 @pytest.mark.parametrize("per_d, integrator, scheme", [
+    # Measured at D/10 (f747e6f, 741 s): it sheds (peak quality 108), weakly: Cd 1.073, Cl
+    # amplitude 0.093, St 0.178, against 1.363, 0.281, 0.169 at D/15.
     (10, "verlet", "case"),
     (10, "symplectic", "case"),
     (15, "verlet", "case"),
