@@ -76,9 +76,13 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
     lines += ["## DFG 2D-1 channel (Schäfer & Turek 1996), Re = 20", "",
               "cD = 2F_D/(ρŪ²D) against 5.58 (target: within 3 %); cL for reference "
               "(0.0104–0.0110).", "",
-              "| run | D/dp | cD | error | cL mean | cL rms (noise) | mass-flux imbalance | "
-              "wall time | commit |", "|---|---|---|---|---|---|---|---|---|"]
-    for run in ("dfg-2d-1", "dfg-2d-1-d-over-dp-10", "dfg-2d-1-d-over-dp-40"):
+              "A `-cubic` row is the same run with the first scheme (cubic spline, h = 1.3 dp, "
+              "no shifting).", "",
+              "| run | D/dp | scheme | cD | error | cL mean | cL rms (noise) | "
+              "mass-flux imbalance | wall time | commit |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for run in ("dfg-2d-1", "dfg-2d-1-cubic", "dfg-2d-1-d-over-dp-10",
+                "dfg-2d-1-d-over-dp-10-cubic", "dfg-2d-1-d-over-dp-40"):
         s = load(run)
         if s is None:
             lines.append(missing(run))
@@ -86,7 +90,7 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
         b = s["metrics"]["bodies"]["cylinder"]
         flux = s["metrics"].get("mass_flux", {})
         lines.append(
-            f"| {run} | {_dp_per_d(s):.0f} | {b['cd_mean']:.3f} | "
+            f"| {run} | {_dp_per_d(s):.0f} | {_scheme(s)} | {b['cd_mean']:.3f} | "
             f"{pct((b['cd_mean'] - 5.58) / 5.58)} | {b['cl_mean']:.4f} | {b['cl_rms']:.3f} | "
             f"{pct(flux.get('imbalance_rel'))} | {s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")

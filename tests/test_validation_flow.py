@@ -26,6 +26,14 @@ DFG_CD = 5.58
 SUBCRITICAL_CD = (1.0, 1.2)
 
 
+#: The flow cases' first scheme, kept as the "-cubic" rows of the comparison: the cubic
+#: spline at h = 1.3 dp without shifting (the cases now use Wendland C2, h = 2 dp, Lind shifting).
+FIRST_SCHEME = ("fluid.kernel=cubic_spline", "fluid.h_factor=1.3", "fluid.shifting=none")
+#: Production validations read forces, not fields: the particle snapshots are off (numerics
+#: unchanged; the snapshot writer sets no time step).
+NO_SNAPSHOTS = "output.snapshots=false"
+
+
 def run_case(case: str, out: Path, *sets: str, expect_ok: bool = True) -> dict:
     args = ["run", str(CASES / case), "--out", str(out), "--force"]
     for s in sets:
@@ -133,26 +141,36 @@ def test_dfg_coarse(tmp_path):
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/20 (commit 7e89a54, 551 s): cD = 5.868, +5.2 % against 5.58 (target 3 %); "
-    "D/10 gave 5.66 (+1.4 %), so the error grows with resolution. The excess is in the "
-    "pressure drag (3.65 against about 3.4); doubling c0 at D/10 raised cD to 6.01 and the lift "
-    "noise from 0.39 to 0.66 rms. Suspected cause: undamped transverse acoustic modes between "
-    "the no-slip walls (the lift spectrum peaks at c0/2H) and the particle disorder they leave "
-    "near the cylinder; shifting, which should cure the disorder, drifted the mass instead."))
 def test_dfg_production():
-    s = run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1")
+    """D/20, Wendland C2 at h = 2 dp with Lind shifting. Measured (commit 09672b3, 790 s):
+    cD = 5.451, -2.3 % against 5.58 (target 3 %); the lift noise 0.011 rms (0.19 with the first
+    scheme); fluid mass -0.6 %, open-boundary imbalance -1.1 %."""
+    s = run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1", NO_SNAPSHOTS)
     assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("per_d", [10, 40])
-def test_dfg_convergence_runs(per_d):
+@pytest.mark.xfail(strict=True, reason=(
+    "The first scheme (cubic spline, h = 1.3 dp, no shifting) at D/20 (commit 7e89a54, 551 s): "
+    "cD = 5.868, +5.2 % against 5.58 (target 3 %); D/10 gave 5.66 (+1.4 %), so the error grew "
+    "with resolution. The excess was in the pressure drag (3.65 against about 3.4), with a "
+    "lift noise of 0.19 rms at c0/2H between the walls: the particle disorder that Wendland C2 "
+    "with Lind shifting removes (5.451 and 0.011 rms with that scheme)."))
+def test_dfg_first_scheme():
+    """Kept so that the comparison row of docs/validation.md stays a checked run."""
+    s = run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1-cubic", *FIRST_SCHEME)
+    assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("per_d, scheme", [(10, "case"), (40, "case"), (10, "cubic")])
+def test_dfg_convergence_runs(per_d, scheme):
     """The DFG case at D/10 and D/40 for the convergence rows of docs/validation.md (D/dp must
     divide the channel height: 0.41/dp = 4.1·D/dp particles, rounded to the lattice)."""
     dp = 0.41 / round(4.1 * per_d)
-    s = run_case("dfg-2d-1", VALIDATION_OUT / f"dfg-2d-1-d-over-dp-{per_d}", f"fluid.dp={dp}",
-                 "output.snapshots=false")
+    suffix, sets = ("", ()) if scheme == "case" else ("-cubic", FIRST_SCHEME)
+    s = run_case("dfg-2d-1", VALIDATION_OUT / f"dfg-2d-1-d-over-dp-{per_d}{suffix}",
+                 f"fluid.dp={dp}", NO_SNAPSHOTS, *sets)
     assert abs(s["metrics"]["mass_flux"]["imbalance_rel"]) < 0.02
 
 
@@ -190,14 +208,6 @@ def _check_shedding(s: dict, bands: dict) -> None:
     assert b["spectrum_peak_quality"] > 20, "no clear shedding frequency"
     for key, band in bands.items():
         assert in_band(b[key], band), f"{key} = {b[key]:.4f}, band {band}"
-
-
-#: The cylinder cases' first scheme, kept as the "-cubic" rows of the comparison: the cubic
-#: spline at h = 1.3 dp without shifting (the cases now use Wendland C2, h = 2 dp, Lind shifting).
-FIRST_SCHEME = ("fluid.kernel=cubic_spline", "fluid.h_factor=1.3", "fluid.shifting=none")
-#: Production validations read forces, not fields: the particle snapshots are off (numerics
-#: unchanged; the snapshot writer sets no time step).
-NO_SNAPSHOTS = "output.snapshots=false"
 
 
 @pytest.mark.validate
