@@ -127,24 +127,39 @@ def test_stability_extreme_record(name):
 
 
 # ----------------------------------------------------------------------------- DFG 2D-1
-def test_dfg_coarse(tmp_path):
-    """D/10: cD within 3 % of 5.58 (measured 5.66, +1.4 %, when written), the mass flux
-    through the open boundaries balanced, and the parabolic inflow's flux ρŪH."""
-    s = run_case("dfg-2d-1", tmp_path / "dfg", "fluid.dp=0.01025", "output.snapshots=false",
-                 "time.end=6.0", "metrics.analysis_window=[4.0,6.0]")
-    b = body(s)
-    assert abs(b["cd_mean"] - DFG_CD) / DFG_CD < 0.03, b["cd_mean"]
-    flux = s["metrics"]["mass_flux"]
+@pytest.fixture(scope="module")
+def dfg_coarse(tmp_path_factory):
+    """D/9.8 (0.41/40) for 6 s, analysed over 4-6 s."""
+    return run_case("dfg-2d-1", tmp_path_factory.mktemp("dfg") / "dfg", "fluid.dp=0.01025",
+                    NO_SNAPSHOTS, "time.end=6.0", "metrics.analysis_window=[4.0,6.0]")
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Measured at D/9.8 for 6 s with the case's scheme (Wendland C2, h = 2 dp, Lind shifting; "
+    "commit a24d175, 72 s): cD = 5.357, -4.0 % against 5.58 (target 3 %). Under-resolution: "
+    "cD converges upwards with D/dp (5.380 at D/10 over 8 s, 5.451 at D/20, the production run, "
+    "which is inside the target). The first scheme gave 5.66 here, +1.4 %, from an error that "
+    "grew with resolution (+5.2 % at D/20)."))
+def test_dfg_coarse_drag(dfg_coarse):
+    assert abs(body(dfg_coarse)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
+
+
+def test_dfg_coarse_mass_flux(dfg_coarse):
+    """The mass flux through the open boundaries balanced (measured -1.5 %), the parabolic
+    inflow's flux ρŪH (82.13 against 82.0 kg/s per metre) and the fluid mass kept (-0.55 %)."""
+    flux = dfg_coarse["metrics"]["mass_flux"]
     assert abs(flux["imbalance_rel"]) < 0.02
     assert flux["inflow_mean_kg_s"] == pytest.approx(flux["expected_kg_s"], rel=0.01)
-    assert abs(s["metrics"]["mass_change_rel"]) < 0.01
+    assert abs(dfg_coarse["metrics"]["mass_change_rel"]) < 0.01
 
 
 @pytest.mark.validate
 def test_dfg_production():
     """D/20, Wendland C2 at h = 2 dp with Lind shifting. Measured (commit 09672b3, 790 s):
     cD = 5.451, -2.3 % against 5.58 (target 3 %); the lift noise 0.011 rms (0.19 with the first
-    scheme); fluid mass -0.6 %, open-boundary imbalance -1.1 %."""
+    scheme); fluid mass -0.6 %, open-boundary imbalance -1.1 %. Wendland C2 without shifting
+    (experiment, 662 s) gave 5.229 (-6.3 %), with cL mean 0.0113 (published 0.0104-0.0110) and
+    the same low noise: the kernel removes the noise, the shifting raises cD. D/10: 5.380."""
     s = run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1", NO_SNAPSHOTS)
     assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
