@@ -333,11 +333,12 @@ def coarse_currents(tmp_path_factory):
 
 @pytest.mark.parametrize("case", CURRENT_CASES)
 def test_current_coarse(coarse_currents, case):
-    """At D/8 and 10 D/U the loads are not resolved (at Re 1e5 the mean Cd came out 0.28 with
-    an rms of 0.73 when this was written), so the coarse run checks what it can: the Re and
-    speed it resolved, a bounded run, a mean drag downstream, the plots. The fluid mass in the
-    open domain fell by 1.1–1.2 % over the start-up of these coarse runs (the measured value
-    when written; bound 2 %)."""
+    """At D/8 and 10 D/U the loads are not resolved, so the coarse run checks what it can: the
+    Re and speed it resolved, a bounded run, a mean drag downstream, the plots. Measured with
+    the cases' scheme (Wendland C2, h = 2 dp, Lind shifting; commit a24d175): mean Cd 1.34,
+    1.32, 1.25 and 1.04 from Re 214 to 1e5 (Cl rms 0.43-0.60); with the first scheme Re 1e5
+    gave 0.28. The fluid mass in the open domain fell by 1.0-1.4 % over the start-up (bound
+    2 %)."""
     s = coarse_currents[case]
     b = body(s)
     assert s["status"] == "completed"
