@@ -168,8 +168,9 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
     lines += ["## The paper's Table 3 currents (D = 0.1 m, ν = 1e-6 m²/s)", "",
               "Re = 214 is compared with the nearest published band (Re 200: Cd 1.17–1.40, St "
               "0.19–0.20). For Re ≥ 1e4 no published target fits a resolved SPH run: with "
-              "D/dp = 20 the boundary layer (thickness about D/sqrt(Re), 0.01 D at Re 1e4) is "
-              "below one particle, so separation is set by the resolution and the SPS model, "
+              "D/dp = 15 (2D; 6 in 3D) the boundary layer (thickness about D/sqrt(Re), 0.01 D "
+              "at Re 1e4) is below one particle, so separation is set by the resolution and "
+              "the SPS model, "
               "not by the physics; the nearest band is the subcritical Cd of about 1.0–1.2 "
               "(a 3D turbulent wake, which a 2D run cannot have).", "",
               "| run | Re | U (m/s) | mean Cd | Cl amplitude | "
