@@ -282,6 +282,8 @@ NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
     # Measured at D/10 (f747e6f, 741 s): it sheds (peak quality 108), weakly: Cd 1.073, Cl
     # amplitude 0.093, St 0.178, against 1.363, 0.281, 0.169 at D/15.
     (10, "verlet", "case"),
+    # Measured (d9219db, 1855 s, about 7 min of it beside another run): Cd 1.068, Cl amplitude
+    # 0.123, St 0.169, peak quality 168; the same steps as Verlet at 2.5 times the wall time.
     (10, "symplectic", "case"),
     (15, "verlet", "case"),
     pytest.param(10, "verlet", "cubic", marks=NO_SHEDDING_D10_CUBIC),
