@@ -55,7 +55,7 @@ def test_recorded_difference_names_the_first_key_that_differs():
     assert cfg.recorded_difference(recorded) is None
     changed = json.loads(json.dumps(recorded))
     changed["fluid"]["dp"] = 0.01
-    assert cfg.recorded_difference(changed) == "fluid.dp: 0.01 recorded, 0.005 now"
+    assert cfg.recorded_difference(changed) == f"fluid.dp: 0.01 recorded, {cfg.fluid.dp} now"
     # A key added to the schema after the run agrees while it holds its default...
     older = json.loads(json.dumps(recorded))
     del older["bodies"]["cylinder"]["motion"]
