@@ -236,43 +236,41 @@ def test_cylinder_re100_production():
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/15 with Wendland C2 (h = 2 dp), Lind shifting and Verlet (commit 0801bcd, "
-    "3202 s on 2 cores, partly beside a test run): mean Cd 1.018 (band 1.17-1.40), Cl "
-    "amplitude 0.260 (band 0.50-0.75), St 0.208 (band 0.19-0.20), spectral peak quality 4808, "
-    "fluid mass -0.06 %. The viscous drag is about right (Cd 0.26); the pressure drag is low "
-    "(0.74, about 1.0 published), and the time-mean front-to-base pressure difference on the "
-    "body is 1.60 q against 1.75 q for this scheme at Re 100 and 1.79 q for the first scheme "
-    "at Re 200 (published 2D base suction grows from Re 100 to 200). A low Cd and Cl with a "
-    "high St is the signature of a wake that separates late and narrow; the same scheme at "
-    "Re 100 shows it when D/dp falls from 15 to 10 (Cd 1.363 to 1.073, Cl amplitude 0.281 to "
-    "0.093, St 0.169 to 0.178). Suspected cause: near-wall resolution. The boundary "
-    "layer at Re 200 is about 0.7 times as thick as at Re 100, where this scheme is in all "
-    "three bands at D/15, and the kernel support 2h is 0.27 D. The first scheme at D/20 "
-    "(cylinder-re200-cubic) was closer on Cd and Cl (1.256, 0.307) and missed St low (0.180). "
-    "Next: Wendland at D/20, about 2 h here."))
-def test_cylinder_re200_production():
-    _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200", NO_SNAPSHOTS),
-                    RE200)
-
-
-@pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=(
-    "The first scheme (cubic spline, no shifting) at D/20 with Verlet (commit 400ab44+dirty, "
-    "4417 s on 2 partly busy cores): mean Cd 1.256 (band 1.17-1.40), Cl amplitude 0.307 (band "
-    "0.50-0.75), St 0.180 (band 0.19-0.20), spectral peak quality 500: the wake sheds weaker "
-    "and slower than the published 2D results, because the scheme's dissipation lowers the "
-    "effective Reynolds number (a Re 100 Taylor-Green vortex decays at 2.5 nu)."))
-def test_cylinder_re200_first_scheme():
-    """Kept so that the comparison row of docs/validation.md stays a checked run."""
-    _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-cubic",
-                             "fluid.dp=0.005", *FIRST_SCHEME), RE200)
+@pytest.mark.parametrize("run, sets", [
+    pytest.param("cylinder-re200", (NO_SNAPSHOTS,), marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured at D/15 with Wendland C2 (h = 2 dp), Lind shifting and Verlet (commit 0801bcd, "
+        "3202 s on 2 cores, partly beside a test run): mean Cd 1.018 (band 1.17-1.40), Cl "
+        "amplitude 0.260 (band 0.50-0.75), St 0.208 (band 0.19-0.20), spectral peak quality 4808, "
+        "fluid mass -0.06 %. The viscous drag is about right (Cd 0.26); the pressure drag is low "
+        "(0.74, about 1.0 published), and the time-mean front-to-base pressure difference on the "
+        "body is 1.60 q against 1.75 q for this scheme at Re 100 and 1.79 q for the first scheme "
+        "at Re 200 (published 2D base suction grows from Re 100 to 200). A low Cd and Cl with a "
+        "high St is the signature of a wake that separates late and narrow; the same scheme at "
+        "Re 100 shows it when D/dp falls from 15 to 10 (Cd 1.363 to 1.073, Cl amplitude 0.281 to "
+        "0.093, St 0.169 to 0.178). Suspected cause: near-wall resolution. The boundary "
+        "layer at Re 200 is about 0.7 times as thick as at Re 100, where this scheme is in all "
+        "three bands at D/15, and the kernel support 2h is 0.27 D. The first scheme at D/20 "
+        "(cylinder-re200-cubic) was closer on Cd and Cl (1.256, 0.307) and missed St low (0.180). "
+        "Next: Wendland at D/20, about 2 h here."))),
+    # Kept so that the comparison row of docs/validation.md stays a checked run.
+    pytest.param("cylinder-re200-cubic", ("fluid.dp=0.005", *FIRST_SCHEME),
+                 marks=pytest.mark.xfail(strict=True, reason=(
+        "The first scheme (cubic spline, no shifting) at D/20 with Verlet (commit 400ab44+dirty, "
+        "4417 s on 2 partly busy cores): mean Cd 1.256 (band 1.17-1.40), Cl amplitude 0.307 (band "
+        "0.50-0.75), St 0.180 (band 0.19-0.20), spectral peak quality 500: the wake sheds weaker "
+        "and slower than the published 2D results, because the scheme's dissipation lowers the "
+        "effective Reynolds number (a Re 100 Taylor-Green vortex decays at 2.5 nu)."))),
+])
+def test_cylinder_re200_production(run, sets):
+    """The case's run, and the same case with the first scheme (cubic spline, D/20)."""
+    _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / run, *sets), RE200)
 
 
 NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
     "Measured at D/10 with Verlet and the first scheme (cubic spline, no shifting; commit "
     "385b7bb, 485 s): no vortex shedding in 60 D/U: the filtered lift spectrum has no clear "
-    "peak (quality 6.0, Cl amplitude 0.095) and mean Cd is 1.13 against 1.33-1.38. The wake "
+    "peak (quality 6.0; target above 20, a clear shedding frequency; Cl amplitude 0.095) and "
+    "mean Cd is 1.13 against 1.33-1.38. The wake "
     "stays steady: at D/10 the boundary layer (about 0.5 D at Re 100) has five particles and "
     "the scheme's dissipation keeps the effective Re below the onset of shedding."))
 
@@ -289,8 +287,10 @@ NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
     pytest.param(10, "verlet", "cubic", marks=NO_SHEDDING_D10_CUBIC),
     pytest.param(10, "symplectic", "cubic", marks=pytest.mark.xfail(strict=True, reason=(
         "Measured at D/10 with Symplectic and the first scheme (commit 400ab44+dirty, 1177 s "
-        "on busy cores): no clear shedding either (spectral peak quality 12), mean Cd 1.146; "
-        "the integrator does not change the D/10 verdict (see the Verlet row)."))),
+        "on busy cores): no clear shedding either (spectral peak quality 12; target above 20), "
+        "mean Cd 1.146 (band 1.33-1.38). Suspected cause, as in the Verlet row: the scheme's "
+        "dissipation at D/10 keeps the effective Re below the onset of shedding; the "
+        "integrator does not change the verdict."))),
     (15, "verlet", "cubic"),
     (20, "verlet", "cubic")])
 def test_cylinder_re100_speed_against_accuracy(per_d, integrator, scheme):
