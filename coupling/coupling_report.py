@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.flow_report import dp_per_d, scheme_label
+
 VIV_REDUCED_VELOCITIES = (3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
 VIV_LOCKIN_BAND = (0.4, 0.65)  # peak A/D, Prasanth & Mittal 2008 (laminar 2D, m* = 10)
 VIV_OUTSIDE_LOCKIN = 0.1  # A/D outside lock-in, the same source
@@ -275,7 +277,10 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
 #: and the force on cylinder + bar (N/m); target: each within 10 %.
 FSI1_REFERENCE = {"ux": 2.27e-5, "uy": 8.209e-4, "drag": 14.295, "lift": 0.7638}
 FSI1_TOLERANCE = 0.10
-FSI1_RUNS = [("turek-hron-fsi1", "two-way"), ("turek-hron-fsi1-oneway", "one-way")]
+#: Each case's run, then the same with the first scheme (cubic spline, h = 1.3 dp, no
+#: shifting, 0.5 ms windows), kept for comparison.
+FSI1_RUNS = [("turek-hron-fsi1", "two-way"), ("turek-hron-fsi1-oneway", "one-way"),
+             ("turek-hron-fsi1-cubic", "two-way"), ("turek-hron-fsi1-oneway-cubic", "one-way")]
 
 
 def fsi1_values(summary: dict) -> dict:
@@ -288,7 +293,8 @@ def fsi1_values(summary: dict) -> dict:
 def fsi_section(lines, load, missing, rev) -> None:
     lines += ["## Turek–Hron FSI1 (2D, Re 20, elastic flag)", "",
               "`cases/turek-hron-fsi1`: two-way, explicit, the bar integrated in time every "
-              "0.5 ms window (generalised-α, ρ∞ = 0) with mass-proportional damping (which "
+              "1 ms window (0.5 ms in the `-cubic` runs of the first scheme; generalised-α, "
+              "ρ∞ = 0) with mass-proportional damping (which "
               "leaves the static "
               "equilibrium, the steady coupled state, where it is); means over the analysis "
               "window. Reference (Turek & Hron 2006): tip uy 0.8209 mm, ux 0.0227 mm, drag "
@@ -297,8 +303,8 @@ def fsi_section(lines, load, missing, rev) -> None:
               "of their CFD1 test, for which Turek & Hron give a lift of 1.119 N/m (not in "
               "../shared/references): the bar's small deflection lowers the lift by a third, "
               "which is why FSI1 needs the two-way coupling.", "",
-              "| run | mode | D/dp | tip uy (mm) | tip ux (mm) | drag (N/m) | lift (N/m) | "
-              "wall time | commit |", "|---|---|---|---|---|---|---|---|---|"]
+              "| run | mode | D/dp | scheme | tip uy (mm) | tip ux (mm) | drag (N/m) | "
+              "lift (N/m) | wall time | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
     ref = FSI1_REFERENCE
 
     def cell(value, key, scale=1.0):
@@ -308,8 +314,8 @@ def fsi_section(lines, load, missing, rev) -> None:
     for name, s in loaded_runs(lines, load, missing, modes):
         mode = modes[name]
         v = fsi1_values(s)
-        per_d = s["config"]["bodies"]["flag"]["diameter"] / s["config"]["fluid"]["dp"]
-        lines.append(f"| {name} | {mode} | {per_d:.0f} | {cell(v['uy'], 'uy', 1e3)} | "
+        lines.append(f"| {name} | {mode} | {dp_per_d(s):.0f} | {scheme_label(s)} | "
+                     f"{cell(v['uy'], 'uy', 1e3)} | "
                      f"{cell(v['ux'], 'ux', 1e3)} | {cell(v['drag'], 'drag')} | "
                      f"{cell(v['lift'], 'lift')} | {s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")

@@ -41,7 +41,7 @@ def _band_mark(value, band) -> str:
     return f"{value:.3f} {'(in band)' if ok else '(MISSED)'}"
 
 
-def _scheme(summary: dict) -> str:
+def scheme_label(summary: dict) -> str:
     """The kernel, h/dp and shifting a run used: the scheme matters as much as D/dp here."""
     fluid = summary["config"]["fluid"]
     kernel = {"cubic_spline": "cubic", "wendland_c2": "Wendland C2"}.get(fluid["kernel"],
@@ -49,7 +49,7 @@ def _scheme(summary: dict) -> str:
     return f"{kernel}, h = {fluid['h_factor']:g} dp, shifting {fluid['shifting']}"
 
 
-def _dp_per_d(summary: dict) -> float:
+def dp_per_d(summary: dict) -> float:
     cfg = summary["config"]
     diameter = next(iter(cfg["bodies"].values()))["diameter"]
     return diameter / cfg["fluid"]["dp"]
@@ -90,7 +90,7 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
         b = s["metrics"]["bodies"]["cylinder"]
         flux = s["metrics"].get("mass_flux", {})
         lines.append(
-            f"| {run} | {_dp_per_d(s):.0f} | {_scheme(s)} | {b['cd_mean']:.3f} | "
+            f"| {run} | {dp_per_d(s):.0f} | {scheme_label(s)} | {b['cd_mean']:.3f} | "
             f"{pct((b['cd_mean'] - 5.58) / 5.58)} | {b['cl_mean']:.4f} | {b['cl_rms']:.3f} | "
             f"{pct(flux.get('imbalance_rel'))} | {s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")
@@ -123,7 +123,7 @@ def _cylinder_row(lines: list[str], run: str, s: dict, band: dict, rev) -> None:
     amp = (_band_mark(b["cl_amplitude"], band["cl_amplitude"]) if "cl_amplitude" in band
            else _num(b["cl_amplitude"]))
     lines.append(
-        f"| {run} | {_dp_per_d(s):.0f} | {_scheme(s)} | {s['config']['time']['integrator']} | "
+        f"| {run} | {dp_per_d(s):.0f} | {scheme_label(s)} | {s['config']['time']['integrator']} | "
         f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {amp} | {_num(b['cl_rms'])} | "
         f"{st} | {b['analysis_window_s']} | {s['wall_time_s']:.0f} s | {rev(s)} |")
 
@@ -146,7 +146,7 @@ def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path
             continue
         found = True
         if s.get("status") == "completed":
-            rows.append(((_scheme(s), _dp_per_d(s), s["config"]["time"]["integrator"]), s))
+            rows.append(((scheme_label(s), dp_per_d(s), s["config"]["time"]["integrator"]), s))
     for (scheme, per_d, integrator), s in sorted(rows, key=lambda row: row[0]):
         b = s["metrics"]["bodies"]["cylinder"]
         cd_err = (b["cd_mean"] - RE100_REFERENCE["cd_mean"]) / RE100_REFERENCE["cd_mean"]

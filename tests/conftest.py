@@ -12,6 +12,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 CASES = REPO / "cases"
+#: The flow cases' first scheme, kept as the "-cubic" rows of the comparison: the cubic spline
+#: at h = 1.3 dp without shifting (the cases now use Wendland C2, h = 2 dp, Lind shifting).
+FIRST_SCHEME = ("fluid.kernel=cubic_spline", "fluid.h_factor=1.3", "fluid.shifting=none")
 SHARED_REFERENCES = REPO.parent / "shared" / "references"
 
 # OpenMPI refuses root without these; CI runs as root.

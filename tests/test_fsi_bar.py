@@ -18,7 +18,7 @@ from coupling.schema import ConfigError, build_section
 from coupling.structure_config import StructureConfig
 from coupling.structure_stage import _tip_probe, build_model
 from structure import analytic
-from tests.conftest import CASES, assert_same_checkpoint, sphfsi
+from tests.conftest import CASES, FIRST_SCHEME, assert_same_checkpoint, sphfsi
 
 BAR = {"model": "elastic", "geometry": "bar", "E": 1.4e6, "nu": 0.4, "rho": 1000.0,
        "diameter": 0.1, "length": 0.35, "thickness": 0.02, "mesh_size": 0.005,
@@ -96,9 +96,13 @@ def test_bar_config_errors_name_the_key(table, key):
 
 # -- the coupled case ---------------------------------------------------------------------------
 
+#: The coarse runs check the coupling's mechanics (the bar's motion, resume, implicit windows),
+#: not the benchmark's numbers, so they keep the first scheme: at dp = 0.01 its fluid step
+#: (about 0.8 ms) fits the 1 ms window, where the case's Wendland C2 at h = 2 dp (about 1.3 ms)
+#: would need 2 ms windows, and no kernel is compiled for them alone.
 COARSE_FSI = ["fluid.dp=0.01", "flow.ramp_time=0.1", "time.end=0.3",
               "metrics.analysis_window=[0.2,0.3]", "coupling.interval=0.001",
-              "output.snapshots=false"]
+              "output.snapshots=false", *FIRST_SCHEME]
 
 
 def test_fsi1_case_loads_with_the_bar_behind_the_cylinder():
@@ -208,56 +212,62 @@ def run_fsi1_production(name: str, *sets: str) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+#: The first scheme's FSI1 configuration: the cubic spline with 0.5 ms windows.
+FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
+
+
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/20 (docs/runs/turek-hron-fsi1, code of c8031ac, 851 s): tip uy 1.175 mm "
+@pytest.mark.parametrize("name, sets", [
+    pytest.param("turek-hron-fsi1", (), id="case"),
+    pytest.param("turek-hron-fsi1-cubic", FIRST_SCHEME_FSI1, id="cubic",
+                 marks=pytest.mark.xfail(strict=True, reason=(
+    "The first scheme (cubic spline, h = 1.3 dp, no shifting), measured at D/20 "
+    "(docs/runs/turek-hron-fsi1-cubic, code of c8031ac, 851 s): tip uy 1.175 mm "
     "(+43 %), drag 16.06 N/m (+12.4 %), lift 0.916 N/m (+19.9 %), ux 0.0288 mm (+27 %); "
     "target: uy, drag and lift within 10 %. Suspected causes: the SPH flow is not steady at "
-    "D/20 (the lift oscillates at St 0.21 with Cl amplitude 0.34, the tip's uy std over the "
-    "window is 0.42 mm), so the 3 s window mean is biased and the bar is driven; the bar is "
-    "only 4 particles thick; and the cylinder alone already has +5.2 % drag at D/20 (DFG "
-    "2D-1). The bar's own load is the delicate part: in the one-way run (rigid bar in the "
-    "flow, docs/runs/turek-hron-fsi1-oneway/structure_base_reaction.csv) the lift on the bar "
-    "alone averages 0.89, 0.80 and 0.56 N/m over 3-6, 6-9 and 9-12 s (std 0.6 N/m, 0.25 s "
-    "means from 0.16 to 1.01) and its moment about the root 0.108, 0.112 and 0.046 N m/m, so "
-    "the flow on the bar has not settled by 12 s and uy follows it (one-way window means 2.5, "
-    "2.8 and 0.67 mm). That lift is a mean pressure difference of only 1.6-2.5 Pa "
-    "across the 0.35 m bar (ρ Ū² = 40 Pa). "
-    "Next: D/40 (8 particles across, ~8x the cost) and a longer run and window."))
-def test_fsi1_production_matches_turek_hron():
+    "D/20 with this scheme (the lift oscillates at St 0.21 with Cl amplitude 0.34, the tip's "
+    "uy std over the window is 0.42 mm), so the 3 s window mean is biased and the bar is "
+    "driven; and the cylinder alone already has +5.2 % drag at D/20 with this scheme (DFG "
+    "2D-1). The case's scheme (Wendland C2, h = 2 dp, Lind shifting) passes at the same "
+    "D/20."))),
+])
+def test_fsi1_production_matches_turek_hron(name, sets):
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md)."""
     from coupling.coupling_report import FSI1_REFERENCE, FSI1_TOLERANCE, fsi1_values
 
-    values = fsi1_values(run_fsi1_production("turek-hron-fsi1"))
+    values = fsi1_values(run_fsi1_production(name, *sets))
     for key in ("uy", "drag", "lift"):
         assert values[key] == pytest.approx(FSI1_REFERENCE[key], rel=FSI1_TOLERANCE), key
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=(
-    "Measured at D/20 (code of d86c8aa): one-way lift 1.046 N/m > two-way 0.916 N/m as "
-    "expected (Turek & Hron's rigid-bar CFD1 lift is 1.119), but one-way tip uy 0.670 mm < "
-    "two-way 1.175 mm, against the expectation. The two-way uy is itself +43 % off the "
-    "reference and wanders (std 0.42 mm over the window), so its window mean is biased; see "
-    "test_fsi1_production_matches_turek_hron."))
-def test_fsi1_one_way_keeps_the_rigid_bar_lift():
+@pytest.mark.parametrize("suffix, sets", [
+    pytest.param("", (), id="case"),
+    pytest.param("-cubic", FIRST_SCHEME, id="cubic", marks=pytest.mark.xfail(strict=True, reason=(
+        "The first scheme, measured at D/20 (code of d86c8aa): one-way lift 1.046 N/m > "
+        "two-way 0.916 N/m as expected (Turek & Hron's rigid-bar CFD1 lift is 1.119), but "
+        "one-way tip uy 0.670 mm < two-way 1.175 mm, against the expectation. The two-way uy "
+        "is itself +43 % off the reference and wanders (std 0.42 mm over the window), so its "
+        "window mean is biased; see test_fsi1_production_matches_turek_hron[cubic]."))),
+])
+def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
     """One-way, the flow never sees the bar bend: its lift is that of the rigid bar (CFD1,
     1.119 N/m in the reference), above the coupled 0.764 N/m, and so is the tip deflection it
-    drives. The test asserts that direction, measured against the two-way run."""
+    drives. The test asserts that direction, measured against the two-way run of the same
+    scheme."""
     from coupling.coupling_report import fsi1_values
     from tests.test_validation_flow import VALIDATION_OUT
 
-    one = fsi1_values(run_fsi1_production("turek-hron-fsi1-oneway", "coupling.mode=one-way",
-                                          "coupling.interval=0.02"))
-    path = VALIDATION_OUT / "turek-hron-fsi1" / "summary.json"
+    one = fsi1_values(run_fsi1_production(f"turek-hron-fsi1-oneway{suffix}",
+                                          "coupling.mode=one-way", "coupling.interval=0.02",
+                                          *sets))
+    path = VALIDATION_OUT / f"turek-hron-fsi1{suffix}" / "summary.json"
     if not path.exists():
         pytest.skip(
             f"no two-way run to compare with: {path} is missing (run "
-            "test_fsi1_production_matches_turek_hron first, about 15 min here). Last measured at "
-            "D/20: one-way lift 1.046 N/m and uy 0.670 mm against two-way 0.916 N/m and "
-            "1.175 mm. Target: the one-way lift and uy above the two-way ones (the rigid bar's "
-            "CFD1 lift is 1.119 N/m against FSI1's 0.764). Suspected outcome: the lift holds, uy "
-            "does not, because the two-way window mean of uy is biased by its slow drift.")
+            "test_fsi1_production_matches_turek_hron first, about 23 min here). Target: the "
+            "one-way lift and uy above the two-way ones (the rigid bar's CFD1 lift is 1.119 N/m "
+            "against FSI1's 0.764).")
     two = fsi1_values(json.loads(path.read_text()))
     assert one["lift"] > two["lift"]
     assert one["uy"] > two["uy"]
@@ -276,7 +286,7 @@ def test_implicit_elastic_coupling_converges_and_agrees_with_explicit(tmp_path):
     ρ∞ = 0."""
     sets = ["fluid.dp=0.01", "flow.ramp_time=0.1", "time.end=0.02",
             "metrics.analysis_window=[0.0,0.02]", "coupling.interval=0.001",
-            "output.snapshots=false"]
+            "output.snapshots=false", *FIRST_SCHEME]  # as COARSE_FSI, for the same reason
     tips = {}
     for scheme in ("explicit", "implicit"):
         args = ["run", str(CASES / "turek-hron-fsi1"), "--out", str(tmp_path / scheme),

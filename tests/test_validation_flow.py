@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import CASES, REPO, sphfsi
+from .conftest import CASES, FIRST_SCHEME, REPO, sphfsi
 
 VALIDATION_OUT = REPO / "docs" / "runs"
 
@@ -26,9 +26,6 @@ DFG_CD = 5.58
 SUBCRITICAL_CD = (1.0, 1.2)
 
 
-#: The flow cases' first scheme, kept as the "-cubic" rows of the comparison: the cubic
-#: spline at h = 1.3 dp without shifting (the cases now use Wendland C2, h = 2 dp, Lind shifting).
-FIRST_SCHEME = ("fluid.kernel=cubic_spline", "fluid.h_factor=1.3", "fluid.shifting=none")
 #: Production validations read forces, not fields: the particle snapshots are off (numerics
 #: unchanged; the snapshot writer sets no time step).
 NO_SNAPSHOTS = "output.snapshots=false"
