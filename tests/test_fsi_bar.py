@@ -232,7 +232,14 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "D/20."))),
 ])
 def test_fsi1_production_matches_turek_hron(name, sets):
-    """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md)."""
+    """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md).
+
+    Measured with the case's scheme (6dcc7ce, 1363 s) over the case's window, 9-12 s: uy
+    +3.8 %, drag -2.4 %, lift -1.1 %. Drag and lift are steady (3-6, 6-9 and 9-12 s means:
+    13.84, 13.90, 13.96 N/m and 0.731, 0.741, 0.755 N/m), but the tip is not: the bar's root
+    moment wanders at about 0.25 Hz (0.5 s means 0.031-0.060 N m/m), and the uy means over
+    the same windows are 0.82, 1.10 and 0.85 mm (std 0.28 mm within 9-12 s; the 3-12 s mean
+    is +12 %). So the uy pass depends on where the 3 s window falls in that wander."""
     from coupling.coupling_report import FSI1_REFERENCE, FSI1_TOLERANCE, fsi1_values
 
     values = fsi1_values(run_fsi1_production(name, *sets))
