@@ -21,6 +21,8 @@ BANDS = {
 #: a case's run with the first scheme, where it is not named ``<case>-cubic``
 FIRST_SCHEME_RUNS = {"cylinder-re100": "cylinder-re100-d-over-dp-20-verlet-cubic"}
 RE100_REFERENCE = {"cd_mean": 1.355, "strouhal": 0.1675}  # band centres
+#: the nearest published band for Re >= 1e4: subcritical, 3D turbulent wake
+SUBCRITICAL_CD = (1.0, 1.2)
 CURRENTS = ["current-re214", "current-re1e4", "current-re5e4", "current-re1e5"]
 #: the 2D Table 3 runs, then the 3D ones (no resolved 3D run at Re 214)
 CURRENT_RUNS = CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]
@@ -32,6 +34,14 @@ def _num(value, fmt: str = ".3f") -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "–"
     return format(value, fmt)
+
+
+def _nearest_band_mark(value, band) -> str:
+    """A value against a band that is only the nearest published one, not its target."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    where = "inside" if band[0] <= value <= band[1] else "outside"
+    return f"{value:.3f} ({where} {band[0]:g}–{band[1]:g})"
 
 
 def _band_mark(value, band) -> str:
@@ -166,16 +176,17 @@ def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path
 def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
                      images: Path) -> None:
     lines += ["## The paper's Table 3 currents (D = 0.1 m, ν = 1e-6 m²/s)", "",
-              "Re = 214 is compared with the nearest published band (Re 200: Cd 1.17–1.40, St "
-              "0.19–0.20). For Re ≥ 1e4 no published target fits a resolved SPH run: with "
+              "Re = 214 is compared with the nearest published band (Re 200: Cd 1.17–1.40, Cl "
+              "amplitude 0.50–0.75, St 0.19–0.20). For Re ≥ 1e4 no published target fits a "
+              "resolved SPH run: with "
               "D/dp = 15 (2D; 6 in 3D) the boundary layer (thickness about D/sqrt(Re), 0.01 D "
               "at Re 1e4) is below one particle, so separation is set by the resolution and "
               "the SPS model, "
               "not by the physics; the nearest band is the subcritical Cd of about 1.0–1.2 "
               "(a 3D turbulent wake, which a 2D run cannot have).", "",
-              "| run | Re | U (m/s) | mean Cd | Cl amplitude | "
+              "| run | Re | U (m/s) | D/dp | mean Cd | Cl amplitude | "
               "lift amplitude (N/m in 2D, N in 3D) | St | wall time | commit |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|"]
     rows = []
     for run in CURRENT_RUNS:
         s = load(run)
@@ -186,10 +197,16 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
         name = next(iter(m["bodies"]))
         b = m["bodies"][name]
         rows.append((run, m["reynolds"], b))
+        if m["reynolds"] < 1000:
+            band = BANDS["cylinder-re200"]
+            cd, amp, st = (_nearest_band_mark(b.get(key), band[key])
+                           for key in ("cd_mean", "cl_amplitude", "strouhal"))
+        else:
+            cd = _nearest_band_mark(b.get("cd_mean"), SUBCRITICAL_CD)
+            amp, st = _num(b.get("cl_amplitude")), _num(b.get("strouhal"))
         lines.append(
-            f"| {run} | {m['reynolds']:.4g} | {m['inflow_speed_m_s']:.4g} | "
-            f"{_num(b.get('cd_mean'))} | {_num(b.get('cl_amplitude'))} | "
-            f"{_num(b.get('fy_amplitude_n'), '.4g')} | {_num(b.get('strouhal'))} | "
+            f"| {run} | {m['reynolds']:.4g} | {m['inflow_speed_m_s']:.4g} | {dp_per_d(s):.0f} | "
+            f"{cd} | {amp} | {_num(b.get('fy_amplitude_n'), '.4g')} | {st} | "
             f"{s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")
     alt = {"current_lift_histories.png": "lift coefficient histories",
