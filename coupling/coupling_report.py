@@ -290,7 +290,15 @@ def fsi1_values(summary: dict) -> dict:
     return {"ux": tip[0], "uy": tip[1], "drag": body["fx_mean_n"], "lift": body["fy_mean_n"]}
 
 
-def fsi_section(lines, load, missing, rev) -> None:
+def tip_uy_window_means(run: Path, windows) -> list[float]:
+    """The tip's mean uy (m) over each (t0, t1) window, from structure_top_displacement.csv:
+    how steady the tip is, which one window mean cannot show."""
+    data = np.genfromtxt(run / "structure_top_displacement.csv", delimiter=",", names=True)
+    return [float(data["uy"][(data["t"] >= t0) & (data["t"] <= t1)].mean())
+            for t0, t1 in windows]
+
+
+def fsi_section(lines, load, missing, rev, runs: Path) -> None:
     lines += ["## Turek–Hron FSI1 (2D, Re 20, elastic flag)", "",
               "`cases/turek-hron-fsi1`: two-way, explicit, the bar integrated in time every "
               "1 ms window (0.5 ms in the `-cubic` runs of the first scheme; generalised-α, "
@@ -302,9 +310,12 @@ def fsi_section(lines, load, missing, rev) -> None:
               "run (`--set coupling.mode=one-way`) keeps the bar rigid in the flow, the set-up "
               "of their CFD1 test, for which Turek & Hron give a lift of 1.119 N/m (not in "
               "../shared/references): the bar's small deflection lowers the lift by a third, "
-              "which is why FSI1 needs the two-way coupling.", "",
+              "which is why FSI1 needs the two-way coupling. The last column shows how steady the "
+              "tip is: its mean uy over the three 3 s windows before the analysis window's end.",
+              "",
               "| run | mode | D/dp | scheme | tip uy (mm) | tip ux (mm) | drag (N/m) | "
-              "lift (N/m) | wall time | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "lift (N/m) | wall time | commit | tip uy over 3 s windows (mm) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     ref = FSI1_REFERENCE
 
     def cell(value, key, scale=1.0):
@@ -317,12 +328,21 @@ def fsi_section(lines, load, missing, rev) -> None:
         lines.append(f"| {name} | {mode} | {dp_per_d(s):.0f} | {scheme_label(s)} | "
                      f"{cell(v['uy'], 'uy', 1e3)} | "
                      f"{cell(v['ux'], 'ux', 1e3)} | {cell(v['drag'], 'drag')} | "
-                     f"{cell(v['lift'], 'lift')} | {s['wall_time_s']:.0f} s | {rev(s)} |")
+                     f"{cell(v['lift'], 'lift')} | {s['wall_time_s']:.0f} s | {rev(s)} | "
+                     f"{_uy_windows(runs / name, s)} |")
     lines.append("")
+
+
+def _uy_windows(run: Path, summary: dict) -> str:
+    end = summary["metrics"]["bodies"]["flag"]["analysis_window_s"][1]
+    windows = [(end - 9.0 + 3.0 * k, end - 6.0 + 3.0 * k) for k in range(3)]
+    means = tip_uy_window_means(run, windows)
+    return ", ".join(f"{m * 1e3:.2f} ({t0:g}–{t1:g} s)" for m, (t0, t1) in zip(means, windows,
+                                                                              strict=True))
 
 
 def coupling_sections(lines, load, missing, rev, images: Path, runs: Path) -> None:
     added_mass_section(lines, load, missing, rev)
     viv_section(lines, load, missing, rev, images, runs)
     pier_section(lines, load, missing, rev, images, runs)
-    fsi_section(lines, load, missing, rev)
+    fsi_section(lines, load, missing, rev, runs)
