@@ -212,6 +212,18 @@ def run_fsi1_production(name: str, *sets: str) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+def test_tip_uy_window_means_average_each_window(tmp_path):
+    """The report's steadiness column: uy = t gives the window midpoints."""
+    from coupling.coupling_report import tip_uy_window_means
+
+    t = np.linspace(0.0, 9.0, 901)
+    np.savetxt(tmp_path / "structure_top_displacement.csv",
+               np.column_stack([t, 0 * t, t, 0 * t]), delimiter=",", header="t,ux,uy,uz",
+               comments="")
+    means = tip_uy_window_means(tmp_path, [(0.0, 3.0), (3.0, 6.0), (6.0, 9.0)])
+    np.testing.assert_allclose(means, [1.5, 4.5, 7.5], rtol=1e-12)
+
+
 #: The first scheme's FSI1 configuration: the cubic spline with 0.5 ms windows.
 FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
 
