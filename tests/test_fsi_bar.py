@@ -242,6 +242,15 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "driven; and the cylinder alone already has +5.2 % drag at D/20 with this scheme (DFG "
     "2D-1). The case's scheme (Wendland C2, h = 2 dp, Lind shifting) passes at the same "
     "D/20."))),
+    pytest.param("turek-hron-fsi1-24s", ("time.end=24.0", "metrics.analysis_window=[12.0,24.0]"),
+                 id="24s", marks=pytest.mark.xfail(strict=True, reason=(
+    "The case's run continued to 24 s (resumed at f3877cd; 2767 s in all) and averaged over "
+    "12-24 s: tip uy 0.733 mm (-10.6 %), drag 13.94 N/m (-2.5 %), lift 0.778 N/m (+1.9 %); "
+    "target: each within 10 %, so uy misses by 0.6 %. The tip keeps wandering: its 3 s means "
+    "over 12-24 s are 0.77, 0.82, 0.46 and 0.88 mm while drag stays within 0.02 N/m, and over "
+    "3-24 s uy is 0.815 mm (-0.8 %). Suspected cause: the bar's own load is small (a root "
+    "moment of about 0.05 N m/m, some 2 Pa across the bar against rho U^2 = 40 Pa), so slow "
+    "changes of the flow on the bar move it while the cylinder's force stays steady."))),
 ])
 def test_fsi1_production_matches_turek_hron(name, sets):
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md).
