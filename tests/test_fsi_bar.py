@@ -334,9 +334,8 @@ def test_implicit_elastic_coupling_converges_and_agrees_with_explicit(tmp_path):
     explicitly. That mode is not the staggering alone (suspected: the fluid's acoustic
     response to the wall lags the 0.5 ms window), so FSI1 keeps the explicit scheme with
     ρ∞ = 0."""
-    sets = ["fluid.dp=0.01", "flow.ramp_time=0.1", "time.end=0.02",
-            "metrics.analysis_window=[0.0,0.02]", "coupling.interval=0.001",
-            "output.snapshots=false", *FIRST_SCHEME]  # as COARSE_FSI, for the same reason
+    sets = [*(s for s in COARSE_FSI if not s.startswith(("time.end", "metrics."))),
+            "time.end=0.02", "metrics.analysis_window=[0.0,0.02]"]
     tips = {}
     for scheme in ("explicit", "implicit"):
         args = ["run", str(CASES / "turek-hron-fsi1"), "--out", str(tmp_path / scheme),
