@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.force_analysis import crossing_strouhal
+
 BANDS = {
     "cylinder-re20": {"cd_mean": (2.00, 2.22)},
     "cylinder-re100": {"cd_mean": (1.33, 1.38), "cl_amplitude": (0.25, 0.34),
@@ -111,7 +113,7 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
     lines.append("")
 
 
-def cylinder_section(lines: list[str], load, missing, rev, pct) -> None:
+def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> None:
     lines += ["## 2D cylinder in a uniform current", "",
               "Domain 20 D wide and periodic across the flow (blockage 5 %, not corrected); "
               "published bands from ../shared/references (Re 20: Cd 2.00–2.22; Re 100: Cd "
@@ -120,8 +122,13 @@ def cylinder_section(lines: list[str], load, missing, rev, pct) -> None:
               "Each case's run first, then the case at another D/dp (`-d-over-dp-N`); a "
               "`-cubic` row is the same case with the first scheme "
               "(cubic spline, h = 1.3 dp, no shifting), kept for comparison.", "",
+              "St is the lift spectrum's peak; the column after it checks it with the lift's "
+              "mean crossings over the same window: St from the mean period ± its standard "
+              "error (from the cycle-to-cycle spread of the periods) and, in brackets, the "
+              "number of whole cycles it rests on.", "",
               "| run | D/dp | scheme | integrator | mean Cd | Cl amplitude | Cl rms | St | "
-              "window (s) | wall time | commit |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "St from crossings | window (s) | wall time | commit |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for case in ("cylinder-re20", "cylinder-re100", "cylinder-re200"):
         for run in (case, *RESOLUTION_RUNS.get(case, ()),
                     FIRST_SCHEME_RUNS.get(case, f"{case}-cubic")):
@@ -130,11 +137,30 @@ def cylinder_section(lines: list[str], load, missing, rev, pct) -> None:
                 if run == case:
                     lines.append(missing(run))
                 continue
-            _cylinder_row(lines, run, s, BANDS[case], rev)
+            _cylinder_row(lines, run, s, BANDS[case], rev, runs)
     lines.append("")
 
 
-def _cylinder_row(lines: list[str], run: str, s: dict, band: dict, rev) -> None:
+def crossing_cell(summary: dict, run_dir: Path) -> str:
+    """'St ± s.e. (n)' from the lift's mean crossings: the summary's values, or, for a run
+    recorded before they were, the same :func:`crossing_strouhal` on its forces CSV."""
+    metrics = summary["metrics"]
+    name = next(iter(metrics["bodies"]))
+    b = metrics["bodies"][name]
+    if "strouhal_zero_crossing" not in b:
+        path = run_dir / f"forces_{name}.csv"
+        if not path.exists():
+            return "–"
+        data = np.genfromtxt(path, delimiter=",", names=True)
+        b = crossing_strouhal(data["t"], data["Cl"], summary["config"]["bodies"][name]["diameter"],
+                              metrics["inflow_speed_m_s"], b["analysis_window_s"])
+    if b["shedding_cycles"] == 0:
+        return "steady"
+    return (f"{_num(b['strouhal_zero_crossing'], '.4f')} ± "
+            f"{_num(b['strouhal_standard_error'], '.4f')} ({b['shedding_cycles']})")
+
+
+def _cylinder_row(lines: list[str], run: str, s: dict, band: dict, rev, runs: Path) -> None:
     b = s["metrics"]["bodies"]["cylinder"]
     st = _band_mark(b["strouhal"], band["strouhal"]) if "strouhal" in band else "steady"
     amp = (_band_mark(b["cl_amplitude"], band["cl_amplitude"]) if "cl_amplitude" in band
@@ -142,7 +168,9 @@ def _cylinder_row(lines: list[str], run: str, s: dict, band: dict, rev) -> None:
     lines.append(
         f"| {run} | {dp_per_d(s):.0f} | {scheme_label(s)} | {s['config']['time']['integrator']} | "
         f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {amp} | {_num(b['cl_rms'])} | "
-        f"{st} | {b['analysis_window_s']} | {s['wall_time_s']:.0f} s | {rev(s)} |")
+        f"{st} | {crossing_cell(s, runs / run) if 'strouhal' in band else 'steady'} | "
+        f"{b['analysis_window_s']} | "
+        f"{s['wall_time_s']:.0f} s | {rev(s)} |")
 
 
 def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path) -> None:
@@ -298,7 +326,7 @@ def extremes_section(lines: list[str], load, missing, rev) -> None:
 def flow_sections(lines: list[str], load, missing, rev, pct, runs: Path, images: Path) -> None:
     poiseuille_section(lines, load, missing, rev, pct)
     dfg_section(lines, load, missing, rev, pct)
-    cylinder_section(lines, load, missing, rev, pct)
+    cylinder_section(lines, load, missing, rev, pct, runs)
     speed_accuracy_section(lines, load, missing, rev, pct, runs)
     currents_section(lines, load, missing, rev, pct, runs, images)
     extremes_section(lines, load, missing, rev)

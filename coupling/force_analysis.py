@@ -209,6 +209,54 @@ def lowpass(t: ArrayLike, signal: ArrayLike, cutoff: float) -> tuple[np.ndarray,
 STROUHAL_CUTOFF = 1.0
 
 
+def mean_crossing_periods(t: ArrayLike, signal: ArrayLike,
+                          window: Sequence[float] | None = None) -> np.ndarray:
+    """Periods between successive upward crossings of the signal's mean inside the window.
+
+    A crossing lies between samples j and j+1 where x_j < x̄ ≤ x_{j+1} (x̄ the window mean);
+    its time is the linear interpolation t_c = t_j + (x̄ − x_j)(t_{j+1} − t_j)/(x_{j+1} − x_j).
+    The periods are p_i = t_{c,i+1} − t_{c,i}: n + 1 crossings give n periods, i.e. n whole
+    cycles. Pass a low-passed signal, since noise near the mean adds false crossings.
+    """
+    times, values, _, _ = _windowed(t, signal, window)
+    x = values - np.mean(values)
+    up = np.flatnonzero((x[:-1] < 0.0) & (x[1:] >= 0.0))
+    crossings = times[up] - x[up] * (times[up + 1] - times[up]) / (x[up + 1] - x[up])
+    return np.diff(crossings)
+
+
+def crossing_strouhal(t: ArrayLike, cl: ArrayLike, diameter: float, speed: float,
+                      window: Sequence[float] | None = None) -> dict[str, float | int]:
+    """The Strouhal number from the lift's mean crossings, with its standard error.
+
+    A check on the spectral St that also says how well the window pins it down. With the
+    periods p_1..p_n of :func:`mean_crossing_periods` (after the low-pass at St =
+    :data:`STROUHAL_CUTOFF` that :func:`body_metrics` uses):
+
+    * ``strouhal_zero_crossing`` = D / (U p̄), p̄ the mean period (n p̄ is the time spanned by
+      the n whole cycles, so this is the cycles' own average frequency);
+    * ``strouhal_standard_error`` = St · s_p / (p̄ √n), s_p the sample standard deviation of
+      the periods (ddof 1): the first-order error of 1/p̄ for independent periods (nan when
+      n < 2). Successive shedding periods are correlated, so read it as an order of
+      magnitude, not a confidence interval;
+    * ``shedding_cycles`` = n.
+    """
+    t = np.asarray(t, dtype=float)
+    cl = np.asarray(cl, dtype=float)
+    order = np.argsort(t, kind="stable")
+    t_f, cl_f = lowpass(t[order], cl[order], STROUHAL_CUTOFF * speed / diameter)
+    periods = mean_crossing_periods(t_f, cl_f, analysis_window(t, window))
+    n = int(periods.size)
+    if n == 0:
+        return {"strouhal_zero_crossing": float("nan"), "strouhal_standard_error": float("nan"),
+                "shedding_cycles": 0}
+    mean = float(np.mean(periods))
+    st = strouhal_number(1.0 / mean, diameter, speed)
+    error = st * float(np.std(periods, ddof=1)) / (mean * math.sqrt(n)) if n >= 2 else math.nan
+    return {"strouhal_zero_crossing": st, "strouhal_standard_error": float(error),
+            "shedding_cycles": n}
+
+
 def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: float,
                  area: float, diameter: float,
                  window: Sequence[float] | None = None) -> dict[str, float | list[float]]:
@@ -222,11 +270,14 @@ def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: 
     * ``shedding_frequency_hz``, ``spectrum_peak_quality``: :func:`dominant_frequency` of C_L
       (lift oscillates at the shedding frequency, drag at twice it);
     * ``strouhal``: St = f D / U (:func:`strouhal_number`);
+    * ``strouhal_zero_crossing``, ``strouhal_standard_error``, ``shedding_cycles``:
+      :func:`crossing_strouhal`, a check on ``strouhal`` and how many cycles it rests on;
     * ``fx_mean_n``, ``fy_mean_n``: mean F_x and F_y (drag and lift); ``fy_amplitude_n``:
       (max F_y − min F_y)/2, in the force's units;
     * ``analysis_window_s``: [t0, t1].
 
-    All values are plain Python floats (nan where the lift is constant), so the dict is
+    All values are plain Python floats (nan where the lift is constant) or, for the count
+    ``shedding_cycles``, an int, so the dict is
     JSON-serialisable as it stands.
 
     The lift's rms, amplitude, spectrum and the lift-force amplitude are taken after a low-pass
@@ -269,6 +320,7 @@ def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: 
         "fx_mean_n": float(np.mean(fx_in)),
         "fy_mean_n": float(np.mean(fy_raw_in)),
         "fy_amplitude_n": float(0.5 * (np.max(fy_in) - np.min(fy_in))),
+        **crossing_strouhal(t, cl, diameter, speed, span),
         "analysis_window_s": [float(t0), float(t1)],
     }
 

@@ -11,9 +11,11 @@ import pytest
 from coupling.force_analysis import (
     analysis_window,
     body_metrics,
+    crossing_strouhal,
     dominant_frequency,
     force_coefficient,
     lift_statistics,
+    mean_crossing_periods,
     poiseuille_startup_velocity,
     relative_l2_error,
     strouhal_number,
@@ -24,6 +26,7 @@ BODY_METRIC_KEYS = {
     "cd_rms", "shedding_frequency_hz", "spectrum_peak_quality", "fx_mean_n", "fy_mean_n",
     "fy_amplitude_n",
     "cl_rms_raw", "cl_amplitude_raw", "lowpass_strouhal",
+    "strouhal_zero_crossing", "strouhal_standard_error", "shedding_cycles",
 }
 
 
@@ -152,15 +155,68 @@ def test_body_metrics_of_synthetic_forces():
     assert metrics["shedding_frequency_hz"] == pytest.approx(f, rel=1e-3)
     assert metrics["strouhal"] == pytest.approx(St, rel=1e-3)
     assert metrics["spectrum_peak_quality"] > 1e3
+    # upward crossings at 21, ..., 39 s; those at the window's ends, 20 and 40 s, count or
+    # not by round-off, since they sit on the last sample
+    assert metrics["shedding_cycles"] in (18, 19)
+    assert metrics["strouhal_zero_crossing"] == pytest.approx(St, rel=1e-6)
+    assert metrics["strouhal_standard_error"] < 1e-6 * St
     assert metrics["fx_mean_n"] == pytest.approx(cd0 * q_area, rel=1e-3)
     assert metrics["fy_mean_n"] == pytest.approx(cl0 * q_area, rel=1e-3)
     assert metrics["fy_amplitude_n"] == pytest.approx(cl1 * q_area, rel=1e-3)
     for key, value in metrics.items():
         if key == "analysis_window_s":
             assert all(type(v) is float for v in value)
+        elif key == "shedding_cycles":
+            assert type(value) is int
         else:
             assert type(value) is float, key
     json.dumps(metrics)
+
+
+def _alternating_periods(periods: list[float], samples_per_s: int = 2000):
+    """A sine that crosses zero upwards at 0, p_1, p_1 + p_2, ...: its phase advances 2π per
+    period. A quarter of a 1 s cycle before the first crossing and after the last keeps the
+    mean at zero, so the mean crossings are the zero crossings."""
+    edges = np.concatenate([[0.0], np.cumsum(periods)])
+    t = np.linspace(-0.25, edges[-1] + 0.25, int((edges[-1] + 0.5) * samples_per_s) + 1)
+    cycle = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(periods) - 1)
+    phase = 2.0 * np.pi * (cycle + (t - edges[cycle]) / np.diff(edges)[cycle])
+    phase[t < 0.0] = 2.0 * np.pi * t[t < 0.0]
+    after = t > edges[-1]
+    phase[after] = 2.0 * np.pi * (len(periods) + t[after] - edges[-1])
+    return t, np.sin(phase)
+
+
+def test_mean_crossing_periods_recover_the_cycles():
+    """Upward mean crossings fall at the cycle starts, so the periods come back (to the
+    linear interpolation between samples)."""
+    periods = [0.9, 1.1] * 5
+    t, x = _alternating_periods(periods)
+    assert mean_crossing_periods(t, x, (t[0], t[-1])) == pytest.approx(periods, abs=1e-5)
+
+
+def test_crossing_strouhal_standard_error_of_alternating_periods():
+    """Periods alternating 0.9 and 1.1 s: p̄ = 1 s, s_p = 0.1·sqrt(n/(n−1)) for even n, so
+    St = D/(U p̄) and its standard error St·s_p/(p̄ √n) = 0.1 St/sqrt(n − 1). U/D = 50 Hz
+    puts the low-pass (St 1, i.e. 50 Hz) well above the signal, but the kinks where the
+    period changes have harmonics beyond it, so the filtered crossings move by about 2e-4 of
+    a period: St is checked to 1e-3 (its standard error here is 3 %), and the standard error,
+    which the filter moves by 0.4 %, to 1 %."""
+    D, U = 0.1, 5.0
+    periods = [0.9, 1.1] * 6
+    t, x = _alternating_periods(periods)
+    result = crossing_strouhal(t, 0.3 * x, D, U, (t[0], t[-1]))
+    n = result["shedding_cycles"]
+    assert n == 12
+    assert result["strouhal_zero_crossing"] == pytest.approx(D / U, rel=1e-3)
+    assert result["strouhal_standard_error"] == pytest.approx(0.1 * (D / U) / math.sqrt(n - 1),
+                                                              rel=1e-2)
+
+
+def test_crossing_strouhal_without_cycles_is_nan():
+    t = np.linspace(0.0, 1.0, 101)
+    result = crossing_strouhal(t, np.zeros_like(t), 0.1, 1.0, None)
+    assert result["shedding_cycles"] == 0 and math.isnan(result["strouhal_zero_crossing"])
 
 
 def test_body_metrics_of_constant_lift_gives_nan_frequency():
@@ -245,3 +301,25 @@ def test_band_mark_shows_a_near_miss_with_the_digit_that_misses():
     assert _band_mark(0.20046, (0.19, 0.20)) == "0.2005 (MISSED)"
     assert _band_mark(0.1953, (0.19, 0.20)) == "0.195 (in band)"
     assert _band_mark(0.208, (0.19, 0.20)) == "0.208 (MISSED)"
+
+
+def test_crossing_cell_recomputes_from_the_forces_csv_of_an_older_run(tmp_path):
+    """A summary recorded before the crossing keys existed: the report cell comes from the
+    run's forces CSV through the same crossing_strouhal, so both paths give one number."""
+    from coupling.flow_report import crossing_cell
+
+    D, U = 0.1, 1.0
+    t = np.linspace(0.0, 6.0, 1201)
+    cl = 0.6 * np.sin(2.0 * np.pi * 2.0 * t)  # St = 2 Hz · 0.1 m / 1 m/s = 0.2
+    np.savetxt(tmp_path / "forces_cylinder.csv", np.column_stack([t, cl]), delimiter=",",
+               header="t,Cl", comments="")
+    summary = {"config": {"bodies": {"cylinder": {"diameter": D}}},
+               "metrics": {"inflow_speed_m_s": U,
+                           "bodies": {"cylinder": {"analysis_window_s": [3.4, 5.9]}}}}
+    expected = crossing_strouhal(t, cl, D, U, (3.4, 5.9))
+    assert expected["shedding_cycles"] == 4  # upward crossings at 3.5, 4.0, ..., 5.5 s
+    # 100 samples a cycle, and the low-pass of a series whose ends do not join
+    assert expected["strouhal_zero_crossing"] == pytest.approx(0.2, rel=1e-4)
+    assert crossing_cell(summary, tmp_path) == "0.2000 ± 0.0000 (4)"
+    summary["metrics"]["bodies"]["cylinder"].update(expected)
+    assert crossing_cell(summary, tmp_path / "absent") == "0.2000 ± 0.0000 (4)"

@@ -241,9 +241,12 @@ def test_cylinder_re100_production():
         "amplitude 0.50-0.75, St 0.19-0.20; Cd and Cl are inside, St is 0.0005 (0.25 %) above. "
         "From D/15 (1.018, 0.260, 0.208) the refinement moved all three towards the bands. "
         "Suspected cause of the remaining St: blockage, not corrected (a periodic row of "
-        "cylinders 20 D apart, 5 % blockage; confinement raises St), and the window holds five "
-        "periods, so St is the interpolated peak of a coarse spectrum. Next: a wider domain "
-        "(30 D) at the same D/20, about 2.4 h here."))),
+        "cylinders 20 D apart, 5 % blockage; confinement raises St), and the window's "
+        "sampling: it holds four whole cycles, and the lift's mean crossings over it give St "
+        "0.1999 +/- 0.0006 (standard error from the cycle-to-cycle spread), inside the band and "
+        "one standard error from the spectral 0.2005, so the miss is within what the window "
+        "can resolve. Next: a wider domain (30 D) at the same D/20, about 2.4 h here, and a "
+        "longer window."))),
     # The case's run at D/15 until it moved to D/20, kept for the convergence in D/dp.
     pytest.param("cylinder-re200-d-over-dp-15", ("fluid.dp=0.006666666666666667", NO_SNAPSHOTS),
                  marks=pytest.mark.xfail(strict=True, reason=(
