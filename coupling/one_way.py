@@ -148,7 +148,7 @@ def structure_from_history(case: CaseConfig, out_dir: pathlib.Path,
         "tip_displacement_mean_m": _vec(tips.mean(axis=0)),
         "tip_displacement_std_m": _vec(tips.std(axis=0)),
         **stress_peaks(stresses),
-        **reaction_peaks(reactions),
+        **reaction_peaks(reactions, model.gdim),
         "solver": model.solver_info(),
     })
     timings.update(model.timings)

@@ -232,22 +232,27 @@ REACTION_SERIES_NAME = "structure_base_reaction.csv"
 REACTION_COLUMNS = ("t", "Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
 
-def peak_reactions(path: pathlib.Path) -> dict[str, float]:
+def peak_reactions(path: pathlib.Path, gdim: int) -> dict[str, float]:
     """:func:`reaction_peaks` of a reaction series (:data:`REACTION_SERIES_NAME`), over every
     row, so over every part of a resumed run (zeros for a series with no rows)."""
     data = _series(path)
     rows = (np.column_stack([data[c] for c in REACTION_COLUMNS[1:]]) if data.size
             else np.zeros((1, 6)))
-    return reaction_peaks(rows)
+    return reaction_peaks(rows, gdim)
 
 
-def reaction_peaks(reactions: np.ndarray) -> dict[str, float]:
+def reaction_peaks(reactions: np.ndarray, gdim: int) -> dict[str, float]:
     """``base_reaction_max_N`` and ``base_moment_max_Nm`` of (n, 6) rows [F, M]: the largest
-    horizontal (x, y) base force and moment (for the vertical pier, the base shear and bending
-    moment; a 2D bar's bending moment is Mz, which the series holds)."""
+    base shear and bending moment. For the vertical pier (``gdim`` 3, axis z) they are the
+    horizontal parts, |(Fx, Fy)| and |(Mx, My)|, leaving out the torsion Mz; for a 2D bar in
+    the xy plane (``gdim`` 2) the shear is |(Fx, Fy)| and the bending moment is |Mz|, its only
+    moment."""
+    if gdim not in (2, 3):
+        raise ValueError(f"gdim must be 2 or 3, got {gdim!r}")
     r = np.atleast_2d(reactions)
+    bending = np.abs(r[:, 5]) if gdim == 2 else np.hypot(r[:, 3], r[:, 4])
     return {"base_reaction_max_N": float(np.max(np.hypot(r[:, 0], r[:, 1]))),
-            "base_moment_max_Nm": float(np.max(np.hypot(r[:, 3], r[:, 4])))}
+            "base_moment_max_Nm": float(np.max(bending))}
 
 
 def _series(path: pathlib.Path) -> np.ndarray:

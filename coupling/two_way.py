@@ -792,7 +792,7 @@ class ElasticCoupling(CouplingTotals):
             "tip_displacement_mean_m": [float(x) for x in tips.mean(axis=0)],
             "tip_displacement_std_m": [float(x) for x in tips.std(axis=0)],
             **peak_stresses(out_dir / STRESS_SERIES_NAME),
-            **peak_reactions(out_dir / REACTION_SERIES_NAME),
+            **peak_reactions(out_dir / REACTION_SERIES_NAME, self.dim),
         })
         return {"structure": structure, "coupling": {
             "mode": "two-way", "scheme": "implicit" if self.implicit else "explicit",

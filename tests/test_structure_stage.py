@@ -19,7 +19,7 @@ import pytest
 from mpi4py import MPI
 
 from coupling.schema import ConfigError
-from coupling.structure_stage import load_structure_config, run_structure
+from coupling.structure_stage import load_structure_config, reaction_peaks, run_structure
 from structure import analytic
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -182,3 +182,15 @@ def test_serial_and_two_ranks_agree(tmp_path):
     facets = [np.loadtxt(tmp_path / run / "structure_wetted_surface_facets.csv", delimiter=",",
                          skiprows=1) for run in ("serial", "mpi")]
     np.testing.assert_allclose(facets[1], facets[0], rtol=0, atol=1e-12)
+
+
+def test_reaction_peaks_take_the_bending_moment_of_each_dimension():
+    """A vertical pier bends about x and y (its torsion Mz is left out); a 2D bar in the xy
+    plane has only Mz, which is its bending moment."""
+    rows = np.array([[3.0, 4.0, 9.0, 6.0, 8.0, 50.0],
+                     [0.0, 1.0, 0.0, 0.0, 1.0, -70.0]])
+    assert reaction_peaks(rows, 3) == {"base_reaction_max_N": 5.0, "base_moment_max_Nm": 10.0}
+    planar = np.array([[0.3, 0.4, 0.0, 0.0, 0.0, 0.02], [0.0, -1.0, 0.0, 0.0, 0.0, -0.05]])
+    assert reaction_peaks(planar, 2) == {"base_reaction_max_N": 1.0, "base_moment_max_Nm": 0.05}
+    with pytest.raises(ValueError, match="gdim must be 2 or 3"):
+        reaction_peaks(rows, 1)
