@@ -272,8 +272,12 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "0.0455 N m/m); and, in one-way runs at D/10 over 3-12 s (code of 70c283f-73167dd, not "
     "kept; std of the rigid bar's 1 s root-moment means), the Mach number (0.0154, 0.0072, "
     "0.0186 N m/m at c0 = 10, 20, 40 U_max), the outlet (0.0114 with a 4 m channel) and "
-    "shifting (0.0207 without it). Next: D/30-D/40 at the bar, and its thin-body wall "
-    "treatment."))),
+    "shifting (0.0207 without it). Nor does it fall with resolution: the same std is 0.0190 "
+    "N m/m for the D/20 one-way run (0.0154 at D/10). Over its aft half the bar's faces sit "
+    "at 44-51 Pa and differ by 0.21-1.24 Pa (1 s means, D/20 one-way; -0.11-0.88 Pa at D/10), "
+    "up to 6 % of 1/2 rho U_mean^2 = 20 Pa, and that difference is the aft lift. Next: the "
+    "parts not yet varied, the inflow buffer and the channel walls, then D/30-D/40 at the bar "
+    "and its thin-body wall treatment."))),
 ])
 def test_fsi1_production_matches_turek_hron(name, sets):
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md).
