@@ -212,7 +212,7 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
               "structure s | mapping s | commit |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     kinds = {name: (pier, mode) for name, pier, mode in PIER_RUNS}
-    rms = {}
+    responses = {}  # (pier, mode) -> the tip measures the ratio table compares
     partial = []
     for name, s in loaded_runs(lines, load, missing, kinds):
         pier, mode = kinds[name]
@@ -221,7 +221,8 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
         per_d = s["config"]["structure"]["diameter"] / s["config"]["fluid"]["dp"]
         window_mean, window_std = (st["tip_displacement_window_mean_m"],
                                    st["tip_displacement_window_std_m"])
-        rms[pier, mode] = (st["tip_displacement_rms_m"], window_mean[0], window_std[1])
+        responses[pier, mode] = {"rms": st["tip_displacement_rms_m"],
+                                 "inline_mean": window_mean[0], "crossflow_std": window_std[1]}
         # A structure run on another run's stored flow spent no fluid time of its own.
         fluid = (f"re-used: {Path(s['fluid_run']['path']).name}" if "fluid_run" in s
                  else f"{t.get('fluid') or 0:.0f}")
@@ -261,14 +262,16 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
     if partial:
         lines += [line for note in partial for line in (note, "")]
     targets = {"stiff": "within 2 % of 1", "flexible": "differs from 1 by more than 10 %"}
-    pairs = [pier for pier in targets if (pier, "one-way") in rms and (pier, "two-way") in rms]
+    pairs = [pier for pier in targets
+             if (pier, "one-way") in responses and (pier, "two-way") in responses]
     if pairs:
         lines += ["| pier | two-way / one-way tip rms | target | window in-line mean ratio | "
                   "window cross-flow std ratio |", "|---|---|---|---|---|"]
         for pier in pairs:
-            two, one = rms[pier, "two-way"], rms[pier, "one-way"]
-            lines.append(f"| {pier} | {two[0] / one[0]:.3f} | {targets[pier]} | "
-                         f"{two[1] / one[1]:.3f} | {two[2] / one[2]:.3f} |")
+            ratio = {key: responses[pier, "two-way"][key] / responses[pier, "one-way"][key]
+                     for key in ("rms", "inline_mean", "crossflow_std")}
+            lines.append(f"| {pier} | {ratio['rms']:.3f} | {targets[pier]} | "
+                         f"{ratio['inline_mean']:.3f} | {ratio['crossflow_std']:.3f} |")
         lines.append("")
     lines += plot_pier_tip(images, runs, kinds)
 
