@@ -259,7 +259,7 @@ def crossing_strouhal(t: ArrayLike, cl: ArrayLike, diameter: float, speed: float
 
 def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: float,
                  area: float, diameter: float,
-                 window: Sequence[float] | None = None) -> dict[str, float | list[float]]:
+                 window: Sequence[float] | None = None) -> dict[str, float | int | list[float]]:
     """Drag, lift and shedding metrics of a body from its force history.
 
     With C_D = F_x/(½ρU²A) and C_L = F_y/(½ρU²A) (:func:`force_coefficient`), over the
