@@ -275,9 +275,14 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "shifting (0.0207 without it). Nor does it fall with resolution: the same std is 0.0190 "
     "N m/m for the D/20 one-way run (0.0154 at D/10). Over its aft half the bar's faces sit "
     "at 44-51 Pa and differ by 0.21-1.24 Pa (1 s means, D/20 one-way; -0.11-0.88 Pa at D/10), "
-    "up to 6 % of 1/2 rho U_mean^2 = 20 Pa, and that difference is the aft lift. Next: the "
-    "parts not yet varied, the inflow buffer and the channel walls, then D/30-D/40 at the bar "
-    "and its thin-body wall treatment."))),
+    "up to 6 % of 1/2 rho U_mean^2 = 20 Pa, and that difference is the aft lift. The velocity "
+    "is steady while that pressure is not: in the one-way run's snapshots (1 s apart, 4-12 s) "
+    "the flow through the gaps above and below the aft half holds within 0.3 % (0.0430-0.0431 "
+    "and 0.0395-0.0396 m^2/s) and the wake behind the tip has |vy| below 0.0013 m/s, while the "
+    "strip-mean pressure difference across the aft half ranges 0.52-1.59 Pa. So the suspect "
+    "is now a density (acoustic) signal, delta rho / rho of about 1e-4, which a higher c0 does "
+    "not damp. Next: the parts not yet varied (the inflow buffer, the channel walls, the "
+    "density diffusion), then D/30-D/40 at the bar and its thin-body wall treatment."))),
 ])
 def test_fsi1_production_matches_turek_hron(name, sets):
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md).
