@@ -384,7 +384,14 @@ def test_current_3d_coarse(tmp_path):
 def test_current_production(case):
     """Production 2D runs of the Table 3 states: they shed vortices and stay bounded; Re 214
     is compared with the Re 200 band in docs/validation.md, Re ≥ 1e4 with the subcritical
-    Cd 1.0–1.2 (no resolved target exists)."""
+    Cd 1.0–1.2 (no resolved target exists).
+
+    Measured, with the cases' scheme at D/15: Re 214 (6dcc7ce, 2263 s) Cd 0.973, Cl amplitude
+    0.235, St 0.212, peak quality 3122; Re 1e4 (2d5d484, 3966 s, 30,026 steps) Cd 0.015, Cl
+    amplitude 0.167, St 0.112, peak quality 193, fluid mass -0.58 %. At Re 1e4 the flow stays
+    attached (near-potential, so almost no drag) and the lift is broadband, which is what the
+    README's "What resolution can capture" explains; the assertion is only that the run sheds
+    a lift with a clear spectral peak, and the Cd comparison is in docs/validation.md."""
     s = run_case(case, VALIDATION_OUT / case)
     assert body(s)["spectrum_peak_quality"] > 20
 
