@@ -281,7 +281,7 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "and 0.0395-0.0396 m^2/s) and the wake behind the tip has |vy| below 0.0013 m/s, while the "
     "strip-mean pressure difference across the aft half ranges 0.52-1.59 Pa. So the suspect "
     "is now a density (acoustic) signal, delta rho / rho of about 1e-4, which a higher c0 does "
-    "not damp. Three more D/10 one-way runs (code of b441e2c, not kept; 204-238 s each) leave "
+    "not damp. Three more D/10 one-way runs (code of e967eb3-b441e2c, not kept; 204-238 s) leave "
     "the std within the 0.0072-0.0207 N m/m scatter of all these runs: the inlet 5 D further "
     "upstream 0.0097, free-slip channel walls 0.0122, density diffusion delta 0.3 instead of "
     "0.1 0.0131. So neither the inflow buffer's nearness nor the walls cause it, and a "
