@@ -263,7 +263,7 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "0.778 N/m (+1.9 %). Target: each within 10 % of Turek & Hron, so uy misses by 0.6 %. "
     "The tip's 3 s means over 12-24 s are 0.77, 0.82, 0.46 and 0.88 mm while the drag stays "
     "within 0.02 N/m; over 3-24 s uy is 0.815 mm (-0.8 %). Suspected cause: a slow wander of "
-    "the flow over the bar's aft half, on a bar whose own load is small (a root moment of "
+    "the pressure over the bar's aft half, on a bar whose own load is small (a root moment of "
     "about 0.05 N m/m, some 2 Pa across it against rho U^2 = 40 Pa). It is the fluid's, not "
     "the coupling's: the rigid bar of the one-way run wanders too (root moment 0.0856 then "
     "0.0473 N m/m over 6-9 and 9-12 s; its aft half's lift 0.161 then 0.067 N/m, the fore "
