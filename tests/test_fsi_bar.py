@@ -285,14 +285,19 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "(rho c0 u') would grow with c0, and its strongest spectral peaks (3.3, 3.6, 2.7 Hz) do "
     "not follow the channel's transverse mode c0/2H (3.7, 7.3, 14.6 Hz). A c0-independent "
     "pressure noise of about 0.9 Pa is what a velocity noise u' of about 1 % of U_max gives "
-    "(rho U_max u'), so "
-    "the suspect is now the particles' own velocity noise near the faces. Three more D/10 "
+    "(rho U_max u'), and the D/20 one-way snapshots (4-12 s) show it: within 3 dp of the aft "
+    "faces the particles' velocity noise is 4.1-4.9 mm/s in vx and 2.6-3.5 mm/s in vy (1-1.6 % "
+    "of U_max) and their pressure std 4.4-6.1 Pa; a face strip holds about 105 of them, so its "
+    "mean carries about 5/sqrt(105) = 0.5 Pa, the size of the wander, and at 0.048 m/s they "
+    "take 3.6 s to cross the aft half, longer than a 3 s window. So the suspect is now that "
+    "near-face particle noise, slow to average out. Three more D/10 "
     "one-way runs (code of e967eb3-b441e2c, not kept; 204-238 s) leave the root-moment std "
     "within the 0.0072-0.0207 N m/m scatter of all these runs: the inlet 5 D further upstream "
     "0.0097, free-slip channel walls 0.0122, density diffusion delta 0.3 instead of 0.1 "
     "0.0131. So neither the inflow buffer's nearness nor the walls nor the density diffusion "
-    "cause it. Next: D/30-D/40 at the bar with its thin-body wall treatment, and the near-face "
-    "velocity noise measured directly (snapshots every 20 ms)."))),
+    "cause it. Next: windows of several near-face residence times (the 3-24 s mean uy is "
+    "-0.8 %), and the near-face noise against D/dp (D/30-D/40 at the bar with its thin-body "
+    "wall treatment)."))),
 ])
 def test_fsi1_production_matches_turek_hron(name, sets):
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md).
