@@ -388,7 +388,8 @@ def test_current_production(case):
 
     Measured, with the cases' scheme at D/15: Re 214 (6dcc7ce, 2263 s) Cd 0.973, Cl amplitude
     0.235, St 0.212, peak quality 3122; Re 1e4 (2d5d484, 3966 s, 30,026 steps) Cd 0.015, Cl
-    amplitude 0.167, St 0.112, peak quality 193, fluid mass -0.58 %. At Re 1e4 the flow stays
+    amplitude 0.167, St 0.112, peak quality 193, fluid mass -0.58 %; Re 5e4 (dc1e693, 3882 s)
+    Cd 0.003, Cl amplitude 0.224, St 0.126, peak quality 79. At Re >= 1e4 the flow stays
     attached (near-potential, so almost no drag) and the lift is broadband, which is what the
     README's "What resolution can capture" explains; the assertion is only that the run sheds
     a lift with a clear spectral peak, and the Cd comparison is in docs/validation.md."""
