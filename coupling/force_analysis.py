@@ -245,7 +245,13 @@ def crossing_strouhal(t: ArrayLike, cl: ArrayLike, diameter: float, speed: float
     cl = np.asarray(cl, dtype=float)
     order = np.argsort(t, kind="stable")
     t_f, cl_f = lowpass(t[order], cl[order], STROUHAL_CUTOFF * speed / diameter)
-    periods = mean_crossing_periods(t_f, cl_f, analysis_window(t, window))
+    return _filtered_crossing_strouhal(t_f, cl_f, diameter, speed, analysis_window(t, window))
+
+
+def _filtered_crossing_strouhal(t_f: np.ndarray, cl_f: np.ndarray, diameter: float, speed: float,
+                                span: tuple[float, float]) -> dict[str, float | int]:
+    """:func:`crossing_strouhal` of a lift already low-passed, over the window ``span``."""
+    periods = mean_crossing_periods(t_f, cl_f, span)
     n = int(periods.size)
     if n == 0:
         return {"strouhal_zero_crossing": float("nan"), "strouhal_standard_error": float("nan"),
@@ -320,7 +326,7 @@ def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: 
         "fx_mean_n": float(np.mean(fx_in)),
         "fy_mean_n": float(np.mean(fy_raw_in)),
         "fy_amplitude_n": float(0.5 * (np.max(fy_in) - np.min(fy_in))),
-        **crossing_strouhal(t, cl, diameter, speed, span),
+        **_filtered_crossing_strouhal(t_f, cl_f, diameter, speed, span),
         "analysis_window_s": [float(t0), float(t1)],
     }
 
