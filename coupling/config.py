@@ -288,6 +288,11 @@ class BodySection:
                          maximum=20)
     slip: str = option("no_slip", "Velocity the viscous term sees at the body surface.",
                        choices=("no_slip", "free_slip"))
+    two_sided: bool = option(
+        False, "Give each body particle a wall state per face, extrapolated from the fluid on "
+        "that face's side only, so that a body thinner than twice the kernel support (the "
+        "cylinder-bar's bar) does not mix the pressures of its two faces. Adami walls only; "
+        "it costs a second wall extrapolation over the body's particles.")
     moment_point: tuple[float, ...] = option(
         [], "Point the moment is taken about; empty uses the centre (2D) or the axis at the "
         "bed (3D).", unit="m",
@@ -821,6 +826,10 @@ def check_flow(cfg: CaseConfig) -> None:
                 f"Key 'bodies.{name}.diameter' has value {body.diameter}; it must be at least "
                 f"2·fluid.dp = {2 * dp:g} m to be resolved at all."
             )
+        if body.two_sided and cfg.walls.type != "adami":
+            raise ConfigError(
+                f"Key 'bodies.{name}.two_sided' is true, but walls.type = {cfg.walls.type!r}: "
+                "a wall state per face needs the Adami walls (walls.type = 'adami').")
         if body.shape == "cylinder-bar":
             _check_cylinder_bar(cfg, name, body)
         elif body.bar_length > 0.0 or body.bar_thickness > 0.0:

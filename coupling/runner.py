@@ -64,6 +64,7 @@ def scheme_from_config(cfg: CaseConfig) -> SchemeParameters:
         shifting=f.shifting, shifting_coefficient=f.shifting_coefficient,
         shifting_surface_threshold=cfg.dim - 0.5,
         smagorinsky=f.smagorinsky, blin=f.blin, background_pressure=f.background_pressure,
+        two_sided_bodies=any(b.two_sided for _, b in cfg.bodies),
     )
 
 
@@ -110,9 +111,10 @@ def build_flow_simulation(cfg: CaseConfig, scheme: SchemeParameters) -> Simulati
     size = np.array(cfg.geometry.tank_size, dtype=float)
     width = cfg.buffer_layers * f.dp
     headroom = cfg.geometry.headroom * size[-1]
+    bodies = body_particle_sets(cfg)
     domain = build_flow_domain(
         size, cfg.water_level, f.dp, f.rho0, scheme.c0, f.gravity, cfg.wall_layers, cfg.axes,
-        cfg.boundaries.lid, width, body_particle_sets(cfg), gamma=f.gamma, headroom=headroom,
+        cfg.boundaries.lid, width, bodies, gamma=f.gamma, headroom=headroom,
     )
     open_boundaries = None
     if cfg.boundaries.x == "open":
@@ -130,6 +132,9 @@ def build_flow_simulation(cfg: CaseConfig, scheme: SchemeParameters) -> Simulati
     sim = Simulation(domain.particles, scheme, domain.lower, domain.upper,
                      open_boundaries=open_boundaries)
     sim.body_surfaces = domain.body_surfaces
+    for body_id, ((_, body), particles) in enumerate(zip(cfg.bodies, bodies, strict=True)):
+        if body.two_sided:
+            sim.set_two_sided(body_id, particles.side_normal, particles.side_offset)
     return sim
 
 

@@ -40,6 +40,11 @@ class BodyParticles:
               that lie inside the body's region grown by ``clearance`` (m); set for shapes
               that are not circular (:func:`cylinder_bar_2d`). None: the region is the disc
               (2D) or vertical cylinder (3D) that the outermost particles describe.
+    side_normal, side_offset: (N, dim) and (N,), the face each particle serves when the body
+              is two-sided (:func:`fluid.pairloop.adami_wall_state`): the fluid at x is on
+              particle w's own side where side_normal_w·(x − x_w) + side_offset_w ≥ 0, i.e.
+              beyond the plane through the body's middle (its axis, or a bar's mid-plane). A
+              zero normal leaves the particle one-sided.
     """
 
     position: np.ndarray
@@ -49,6 +54,8 @@ class BodyParticles:
     layer: np.ndarray
     inside: Callable[[np.ndarray, float], np.ndarray] | None = field(
         default=None, repr=False, compare=False)
+    side_normal: np.ndarray | None = field(default=None, repr=False, compare=False)
+    side_offset: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -105,12 +112,17 @@ def cylinder_rings_2d(center: ArrayLike, radius: float, dp: float, layers: int) 
         areas.append(np.full(n_k, 2.0 * np.pi * radius / n_outer if k == 0 else 0.0))
         rings.append(np.full(n_k, k, dtype=np.int64))
     layer = np.concatenate(rings)
+    position = np.concatenate(positions)
+    normal = np.concatenate(normals)
     return BodyParticles(
-        position=np.concatenate(positions),
-        normal=np.concatenate(normals),
+        position=position,
+        normal=normal,
         area=np.concatenate(areas),
         surface=layer == 0,
         layer=layer,
+        # two-sided: the far side is beyond the plane through the axis
+        side_normal=normal,
+        side_offset=np.linalg.norm(position - center, axis=1),
     )
 
 
@@ -139,6 +151,8 @@ def vertical_cylinder_3d(center_xy: ArrayLike, radius: float, dp: float, layers:
         area=np.tile(ring.area * dp, n_z),
         surface=np.tile(ring.surface, n_z),
         layer=np.tile(ring.layer, n_z),
+        side_normal=normal,
+        side_offset=np.tile(ring.side_offset, n_z),
     )
 
 
@@ -217,6 +231,10 @@ def cylinder_bar_2d(center: ArrayLike, radius: float, dp: float, layers: int,
     thick bar, whose root cuts deep into the cylinder) is dropped, so that no two particles
     duplicate a site. For the benchmark at dp = 0.01, 0.005 and 0.0025 none is dropped.
 
+    Two-sided (``side_normal``, ``side_offset``): the rows under the top and bottom faces split
+    the fluid at the bar's mid-plane y = cy, so that the fluid on each face meets the whole
+    bar in that face's state; the tip column and the cylinder stay one-sided.
+
     The returned body's ``inside`` is :func:`inside_cylinder_bar` for this shape.
     """
     _check(radius, dp, layers)
@@ -264,6 +282,13 @@ def cylinder_bar_2d(center: ArrayLike, radius: float, dp: float, layers: int,
     bar_area = dx * ((to_top == 0).astype(float) + (to_bottom == 0)) + dy * (to_tip == 0)
     bar_surface = bar_layer == 0
 
+    # Two-sided: the bar's face rows split at its mid-plane y = cy; the tip column, where
+    # the two faces' flows meet, and the cylinder stay one-sided.
+    bar_side_normal = np.zeros_like(bar_normal)
+    face = (bar_normal[:, 0] == 0.0) & (bar_normal[:, 1] != 0.0)
+    bar_side_normal[face] = bar_normal[face]
+    bar_side_offset = np.where(face, np.abs(bar_position[:, 1] - cy), 0.0)
+
     # No duplicate sites: drop area-less cylinder particles within dp/2 of the bar.
     keep = np.ones(len(cyl), dtype=bool)
     near = np.flatnonzero((cyl.position[:, 0] > x_clamp - dp) & (
@@ -278,6 +303,8 @@ def cylinder_bar_2d(center: ArrayLike, radius: float, dp: float, layers: int,
         area=np.concatenate([area[keep], bar_area]),
         surface=np.concatenate([surface[keep], bar_surface]),
         layer=np.concatenate([cyl.layer[keep], bar_layer]),
+        side_normal=np.concatenate([np.zeros((int(keep.sum()), 2)), bar_side_normal]),
+        side_offset=np.concatenate([np.zeros(int(keep.sum())), bar_side_offset]),
         inside=_CylinderBarRegion((float(cx), float(cy)), float(radius), float(bar_length),
                                   float(bar_thickness)),
     )

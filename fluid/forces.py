@@ -44,7 +44,7 @@ class BodyForces:
         self.sim = sim
         self.moment_points = [np.asarray(m, dtype=float) for m in moment_points]
         self._kernel = body_forces_kernel(sim.dim, sim.kernel_id, sim.viscosity_id,
-                                          sim.periodic)
+                                          sim.periodic, sim.two_sided)
 
     def particle_forces(self, body_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(members, pressure force, viscous force) of one body's particles, at the state of
@@ -60,7 +60,9 @@ class BodyForces:
         self._kernel(members, p.position, p.velocity, velocity_viscous, p.density, p.pressure,
                      sim.sound, p.mass, p.kind, sim.sps_tau, cell_index, order, cell_start,
                      nx, ny, nz, sim.period, s.h, sim.alpha_d, s.alpha, s.nu,
-                     s.background_pressure, pressure, viscous)
+                     s.background_pressure, pressure, viscous,
+                     sim.side_normal, sim.side_offset, sim.back_pressure, sim.back_density,
+                     sim.back_velocity_viscous)
         return members, pressure, viscous
 
     def load(self, body_id: int) -> BodyLoad:

@@ -8,7 +8,8 @@ the cells within ``CELL_REACH`` of a's cell, wrapped along periodic axes, where 
 taken to its nearest image.
 
 The loops here are templates: plain functions that read the physics switches (``KERNEL_ID``,
-``VISCOSITY_ID``, ``DIFFUSION_ID``, ``XSPH_ON``, ``DBC_WALLS``, ``SHIFTING_ON``), the dimension
+``VISCOSITY_ID``, ``DIFFUSION_ID``, ``XSPH_ON``, ``DBC_WALLS``, ``SHIFTING_ON``,
+``TWO_SIDED``), the dimension
 ``DIM``, the cell-search reach ``CELL_REACH`` and the periodic axes ``PERIODIC_X/Y/Z`` as module
 constants. The ``*_kernel`` getters compile one specialisation per combination with
 :mod:`fluid.specialise`, in which the switched-off terms do not exist.
@@ -65,6 +66,10 @@ WALLS_DBC = 0
 WALLS_ADAMI = 1
 WALL_IDS = {"dbc": WALLS_DBC, "adami": WALLS_ADAMI}
 
+#: two-sided bodies: fluid within SIDE_TIE·h of a particle's middle plane counts as in front,
+#: so that fluid on that plane (0 up to round-off) is never split between the two states
+SIDE_TIE = 1e-9
+
 # Template switches. These values only let the templates run as plain Python (in tests or a
 # debugger); each specialised copy made by fluid.specialise sets its own.
 DIM = 2
@@ -75,6 +80,7 @@ DIFFUSION_ID = DIFFUSION_NONE
 XSPH_ON = 0
 DBC_WALLS = 0
 SHIFTING_ON = 0
+TWO_SIDED = 0
 PERIODIC_X = 0
 PERIODIC_Y = 0
 PERIODIC_Z = 0
@@ -86,6 +92,7 @@ def fluid_rates(
     h, alpha_d, rho0, b_coeff, gamma, c0, alpha, nu, delta, gravity, body_acceleration, w_dp,
     acceleration, density_rate, xsph_velocity, max_mu, neighbour_count,
     concentration_gradient, position_divergence,
+    side_normal, side_offset, back_pressure, back_density, back_velocity_viscous,
 ):
     r"""Momentum, continuity and XSPH rates of every particle (paper eqs. 5, 7, 13).
 
@@ -112,6 +119,11 @@ def fluid_rates(
 
     Only the particles listed in ``active`` (the fluid, plus the boundary with DBC walls) are
     computed; the loop runs over that list so that the threads share the work evenly.
+
+    With ``TWO_SIDED`` a fluid particle behind a wall particle's middle plane,
+    n_b·(x_a − x_b) + s_b < −ε, meets it in the state extrapolated from behind
+    (``back_pressure``, ``back_density``, ``back_velocity_viscous``; see
+    :func:`adami_wall_state`).
     """
     dim = DIM
     reach_z = CELL_REACH if DIM == 3 else 0
@@ -119,6 +131,7 @@ def fluid_rates(
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     eta2 = 0.01 * h * h
+    side_tie = SIDE_TIE * h
     for slot_a in prange(active.shape[0]):
         a = active[slot_a]
         kind_a = kind[a]
@@ -183,6 +196,17 @@ def fluid_rates(
                         g2 = f * dx2
                         m_b = mass[b]
                         rho_b = density[b]
+                        p_b = pressure[b]
+                        behind = False
+                        if TWO_SIDED:
+                            if kind_b != FLUID:
+                                in_front = side_normal[b, 0] * dx0 + side_normal[b, 1] * dx1
+                                if dim == 3:
+                                    in_front += side_normal[b, 2] * dx2
+                                if in_front + side_offset[b] < -side_tie:
+                                    behind = True
+                                    rho_b = back_density[b]
+                                    p_b = back_pressure[b]
                         # Continuity with the prescribed velocity of b (zero flux through walls).
                         dv0 = va0 - velocity[b, 0]
                         dv1 = va1 - velocity[b, 1]
@@ -198,7 +222,11 @@ def fluid_rates(
                             gc1 += sw * g1
                             gc2 += sw * g2
                             div_r -= v_b * (dx0 * g0 + dx1 * g1 + dx2 * g2)
-                        if kind_b != FLUID:
+                        if behind:
+                            dv0 = va0 - back_velocity_viscous[b, 0]
+                            dv1 = va1 - back_velocity_viscous[b, 1]
+                            dv2 = va2 - back_velocity_viscous[b, 2] if dim == 3 else 0.0
+                        elif kind_b != FLUID:
                             dv0 = va0 - velocity_viscous[b, 0]
                             dv1 = va1 - velocity_viscous[b, 1]
                             dv2 = va2 - velocity_viscous[b, 2] if dim == 3 else 0.0
@@ -206,7 +234,7 @@ def fluid_rates(
                         mu = h * vdotx * inv_r2_eta2
                         if abs(mu) > mu_max:
                             mu_max = abs(mu)
-                        coeff = p_over_rho2_a + pressure[b] / (rho_b * rho_b)
+                        coeff = p_over_rho2_a + p_b / (rho_b * rho_b)
                         if VISCOSITY_ID == VISCOSITY_ARTIFICIAL:
                             coeff += artificial_viscosity(
                                 vdotx, mu, 0.5 * (c_a + sound[b]), 0.5 * (rho_a + rho_b), alpha
@@ -282,6 +310,7 @@ def adami_wall_state(
     boundary, position, velocity, density, pressure, kind, wall_acceleration,
     cell_index, order, cell_start, nx, ny, nz, period,
     h, alpha_d, rho0, b_coeff, gamma, gravity, no_slip, velocity_viscous, p_background,
+    side_normal, side_offset, side, wall_pressure, wall_density,
 ):
     r"""Generalised wall boundary of Adami, Hu & Adams (2012), eqs. 22–23 and 27.
 
@@ -296,14 +325,32 @@ def adami_wall_state(
     The density follows the EOS from P_w − ``p_background`` (the fluid's pressures carry the
     background pressure). The viscous term then sees the wall move at 2 v_w − ṽ_w where
     ``no_slip[w]`` is 1, or at
-    v_w (free slip). Writes ``pressure``, ``density`` and ``velocity_viscous`` of the particles
-    listed in ``boundary`` (the fluid's entries of ``velocity_viscous`` are never read).
+    v_w (free slip). Writes ``wall_pressure``, ``wall_density`` and ``velocity_viscous`` of the
+    particles listed in ``boundary`` (the fluid's entries are never read, so the front side
+    passes the particles' own ``pressure`` and ``density`` arrays here).
+
+    Two-sided bodies (``TWO_SIDED``): a body thinner than twice the kernel support has fluid
+    on both of its faces inside one wall particle's support, and the sums above would mix the
+    two faces' pressures, short-circuiting the pressure difference across the body. With
+    ``side`` = +1 only the fluid with n_w·(x_f − x_w) + s_w ≥ −ε is summed (n_w =
+    ``side_normal[w]``, the outward normal of the face w serves, and s_w = ``side_offset[w]``
+    its distance to the body's middle plane, so that the split runs through the middle of the
+    body; n_w = 0 for walls and one-sided bodies, which then see all their fluid), with
+    ``side`` = −1 only the fluid behind, n_w·(x_f − x_w) + s_w < −ε (ε = ``SIDE_TIE``·h:
+    fluid on the plane is in front whatever the round-off). Each
+    fluid particle then meets every wall particle in the state extrapolated from its own side
+    (:func:`fluid_rates`, :func:`body_forces`), as a one-sided wall of full thickness would
+    present it (Adami et al. assume a wall at least as thick as the support; this per-side
+    extrapolation is sphfsi's extension for thinner ones). A cylinder wider than twice the
+    support has no fluid behind the plane through its axis inside any particle's support, so
+    its front state is the one-sided one, bit for bit.
     """
     dim = DIM
     reach_z = CELL_REACH if DIM == 3 else 0
     segments = 2 * CELL_REACH + 1 if PERIODIC_X else 1
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
+    side_tie = SIDE_TIE * h
     for slot_w in prange(boundary.shape[0]):
         w = boundary[slot_w]
         sum_w = 0.0
@@ -343,6 +390,14 @@ def adami_wall_state(
                         r2 = dx0 * dx0 + dx1 * dx1 + dx2 * dx2
                         if r2 >= support2:
                             continue
+                        if TWO_SIDED:
+                            # dx is x_w − x_f: the fluid is in front where
+                            # n_w·dx − offset_w ≤ tie.
+                            in_front = side_normal[w, 0] * dx0 + side_normal[w, 1] * dx1
+                            if dim == 3:
+                                in_front += side_normal[w, 2] * dx2
+                            if (in_front - side_offset[w] <= side_tie) != (side > 0):
+                                continue
                         wwf = kernel_w(KERNEL_ID, math.sqrt(r2) * inv_h, alpha_d)
                         sum_w += wwf
                         sum_p += pressure[f] * wwf
@@ -361,8 +416,8 @@ def adami_wall_state(
             if dim == 3:
                 body += (gravity[2] - wall_acceleration[w, 2]) * sum_rx2
             p_w = (sum_p + body) / sum_w
-            pressure[w] = p_w
-            density[w] = tait_density(p_w - p_background, rho0, b_coeff, gamma)
+            wall_pressure[w] = p_w
+            wall_density[w] = tait_density(p_w - p_background, rho0, b_coeff, gamma)
             if no_slip[w]:
                 velocity_viscous[w, 0] = 2.0 * velocity[w, 0] - sv0 / sum_w
                 velocity_viscous[w, 1] = 2.0 * velocity[w, 1] - sv1 / sum_w
@@ -372,8 +427,8 @@ def adami_wall_state(
                 for k in range(dim):
                     velocity_viscous[w, k] = velocity[w, k]
         else:
-            pressure[w] = p_background
-            density[w] = rho0
+            wall_pressure[w] = p_background
+            wall_density[w] = rho0
             for k in range(dim):
                 velocity_viscous[w, k] = velocity[w, k]
 
@@ -579,6 +634,7 @@ def body_forces(
     members, position, velocity, velocity_viscous, density, pressure, sound, mass, kind, tau,
     cell_index, order, cell_start, nx, ny, nz, period,
     h, alpha_d, alpha, nu, p_background, pressure_force, viscous_force,
+    side_normal, side_offset, back_pressure, back_density, back_velocity_viscous,
 ):
     r"""Force of the fluid on each body particle w: minus the fluid's momentum rate from w.
 
@@ -594,6 +650,8 @@ def body_forces(
     viscosity and SPS stress), so that the body force is what the fluid felt. Pressures enter
     as gauge pressures P − ``p_background``: a uniform pressure exerts no net force on a closed
     body, and leaving it in would add the discretisation error of that null integral.
+    With ``TWO_SIDED``, the fluid behind w's face meets w's back state, as in
+    :func:`fluid_rates`.
     """
     dim = DIM
     reach_z = CELL_REACH if DIM == 3 else 0
@@ -601,10 +659,16 @@ def body_forces(
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     eta2 = 0.01 * h * h
+    side_tie = SIDE_TIE * h
     for slot_w in prange(members.shape[0]):
         w = members[slot_w]
-        rho_w = density[w]
-        p_over_rho2_w = (pressure[w] - p_background) / (rho_w * rho_w)
+        rho_w_front = density[w]
+        p_over_rho2_w_front = (pressure[w] - p_background) / (rho_w_front * rho_w_front)
+        rho_w_back = rho_w_front
+        p_over_rho2_w_back = p_over_rho2_w_front
+        if TWO_SIDED:
+            rho_w_back = back_density[w]
+            p_over_rho2_w_back = (back_pressure[w] - p_background) / (rho_w_back * rho_w_back)
         m_w = mass[w]
         fp0 = 0.0
         fp1 = 0.0
@@ -645,6 +709,21 @@ def body_forces(
                         g0 = g * dx0
                         g1 = g * dx1
                         g2 = g * dx2
+                        rho_w = rho_w_front
+                        p_over_rho2_w = p_over_rho2_w_front
+                        vv0 = velocity_viscous[w, 0]
+                        vv1 = velocity_viscous[w, 1]
+                        vv2 = velocity_viscous[w, 2] if dim == 3 else 0.0
+                        if TWO_SIDED:
+                            in_front = side_normal[w, 0] * dx0 + side_normal[w, 1] * dx1
+                            if dim == 3:
+                                in_front += side_normal[w, 2] * dx2
+                            if in_front + side_offset[w] < -side_tie:
+                                rho_w = rho_w_back
+                                p_over_rho2_w = p_over_rho2_w_back
+                                vv0 = back_velocity_viscous[w, 0]
+                                vv1 = back_velocity_viscous[w, 1]
+                                vv2 = back_velocity_viscous[w, 2] if dim == 3 else 0.0
                         rho_f = density[f]
                         m_f = mass[f]
                         mm = m_f * m_w
@@ -653,9 +732,9 @@ def body_forces(
                         fp0 += cp * g0
                         fp1 += cp * g1
                         fp2 += cp * g2
-                        dv0 = velocity[f, 0] - velocity_viscous[w, 0]
-                        dv1 = velocity[f, 1] - velocity_viscous[w, 1]
-                        dv2 = velocity[f, 2] - velocity_viscous[w, 2] if dim == 3 else 0.0
+                        dv0 = velocity[f, 0] - vv0
+                        dv1 = velocity[f, 1] - vv1
+                        dv2 = velocity[f, 2] - vv2
                         if VISCOSITY_ID == VISCOSITY_ARTIFICIAL:
                             vdotx = dv0 * dx0 + dv1 * dx1 + dv2 * dx2
                             mu = h * vdotx / (r2 + eta2)
@@ -722,26 +801,32 @@ def shepard_probe(
 _HELPERS = ("fluid.kernels", "fluid.equations", "fluid.neighbours", "fluid.particles")
 
 
-def _loop_constants(dim: int, kernel_id: int, periodic: tuple[bool, ...]) -> dict[str, int]:
+def _loop_constants(dim: int, kernel_id: int, periodic: tuple[bool, ...],
+                    two_sided: bool | None = None) -> dict[str, int]:
+    """The switches every loop shares; ``TWO_SIDED`` only for the loops that read it."""
     flags = [int(bool(p)) for p in periodic] + [0] * (3 - len(periodic))
-    return {"DIM": dim, "CELL_REACH": cell_reach(dim), "KERNEL_ID": kernel_id,
-            "PERIODIC_X": flags[0], "PERIODIC_Y": flags[1], "PERIODIC_Z": flags[2]}
+    constants = {"DIM": dim, "CELL_REACH": cell_reach(dim), "KERNEL_ID": kernel_id,
+                 "PERIODIC_X": flags[0], "PERIODIC_Y": flags[1], "PERIODIC_Z": flags[2]}
+    if two_sided is not None:
+        constants["TWO_SIDED"] = int(two_sided)
+    return constants
 
 
 def fluid_rates_kernel(dim: int, kernel_id: int, viscosity_id: int, diffusion_id: int,
                        xsph_on: bool, dbc_walls: bool, shifting_on: bool = False,
-                       periodic: tuple[bool, ...] = ()):
+                       periodic: tuple[bool, ...] = (), two_sided: bool = False):
     """The :func:`fluid_rates` loop specialised for one dimension and choice of physics."""
-    constants = _loop_constants(dim, kernel_id, periodic)
+    constants = _loop_constants(dim, kernel_id, periodic, two_sided)
     constants.update({"VISCOSITY_ID": viscosity_id, "DIFFUSION_ID": diffusion_id,
                       "XSPH_ON": int(xsph_on), "DBC_WALLS": int(dbc_walls),
                       "SHIFTING_ON": int(shifting_on)})
     return specialise(fluid_rates, constants, helper_modules=_HELPERS)
 
 
-def adami_wall_kernel(dim: int, kernel_id: int, periodic: tuple[bool, ...] = ()):
+def adami_wall_kernel(dim: int, kernel_id: int, periodic: tuple[bool, ...] = (),
+                      two_sided: bool = False):
     """The :func:`adami_wall_state` loop specialised for one dimension and kernel."""
-    return specialise(adami_wall_state, _loop_constants(dim, kernel_id, periodic),
+    return specialise(adami_wall_state, _loop_constants(dim, kernel_id, periodic, two_sided),
                       helper_modules=_HELPERS)
 
 
@@ -758,9 +843,9 @@ def open_boundary_kernel(dim: int, kernel_id: int, periodic: tuple[bool, ...] = 
 
 
 def body_forces_kernel(dim: int, kernel_id: int, viscosity_id: int,
-                       periodic: tuple[bool, ...] = ()):
+                       periodic: tuple[bool, ...] = (), two_sided: bool = False):
     """The :func:`body_forces` loop specialised for one dimension, kernel and viscosity."""
-    constants = _loop_constants(dim, kernel_id, periodic)
+    constants = _loop_constants(dim, kernel_id, periodic, two_sided)
     constants["VISCOSITY_ID"] = viscosity_id
     return specialise(body_forces, constants, helper_modules=_HELPERS)
 

@@ -82,6 +82,9 @@ class SchemeParameters:
     blin: float = 0.0066
     #: uniform pressure added to the EOS (Pa); outputs report P minus it (gauge pressure)
     background_pressure: float = 0.0
+    #: some body is two-sided (thinner than twice the kernel support): its wall particles
+    #: carry a state per face (:func:`fluid.pairloop.adami_wall_state`); Adami walls only
+    two_sided_bodies: bool = False
 
     @property
     def b_coeff(self) -> float:
@@ -272,11 +275,16 @@ class Simulation:
         self.shifting_on = scheme.shifting != "none"
         self.alpha_d = kernel_normalisation(self.kernel_id, scheme.h, self.dim)
         self.w_dp = kernel_w(self.kernel_id, scheme.dp / scheme.h, self.alpha_d)
+        self.two_sided = scheme.two_sided_bodies
+        if self.two_sided and self.wall_id != WALLS_ADAMI:
+            raise ValueError("two-sided bodies need Adami walls (walls = 'adami'), got "
+                             f"walls = '{scheme.walls}'")
         self._fluid_rates = fluid_rates_kernel(
             self.dim, self.kernel_id, self.viscosity_id, self.diffusion_id, scheme.xsph_eps > 0.0,
-            self.wall_id == WALLS_DBC, self.shifting_on, periodic,
+            self.wall_id == WALLS_DBC, self.shifting_on, periodic, self.two_sided,
         )
-        self._adami_wall_state = adami_wall_kernel(self.dim, self.kernel_id, periodic)
+        self._adami_wall_state = adami_wall_kernel(self.dim, self.kernel_id, periodic,
+                                                   self.two_sided)
         self._sps_stress = (sps_stress_kernel(self.dim, self.kernel_id, periodic)
                             if self.viscosity_id == VISCOSITY_SPS else None)
         self._shepard_probe = shepard_probe_kernel(self.kernel_id)
@@ -294,6 +302,7 @@ class Simulation:
         self.velocity_viscous = np.zeros_like(particles.velocity)
         self.wall_acceleration = np.zeros_like(particles.velocity)
         self._allocate_sps(n)
+        self._allocate_two_sided(n)
         self.initial_fluid_mass = float(np.sum(particles.mass[particles.kind == FLUID]))
         #: per body: surface particle identities, normals and areas (set by the builder)
         self.body_surfaces: list[dict[str, np.ndarray]] = []
@@ -301,6 +310,39 @@ class Simulation:
         if open_boundaries is not None:
             open_boundaries.attach(self)
         self._started = False
+        self._index_lists()
+
+    #: per-particle arrays of two-sided bodies (one row each when no body is two-sided)
+    TWO_SIDED_ARRAYS = ("side_normal", "side_offset", "back_pressure", "back_density",
+                        "back_velocity_viscous")
+
+    def _allocate_two_sided(self, n: int) -> None:
+        rows = n if self.two_sided else 1
+        #: two-sided body particles: fluid at x is on w's side where
+        #: side_normal_w·(x − x_w) + side_offset_w ≥ 0; a zero normal is one-sided
+        self.side_normal = np.zeros((rows, self.dim))
+        self.side_offset = np.zeros(rows)
+        #: the wall state extrapolated from the fluid behind that face
+        self.back_pressure = np.zeros(rows)
+        self.back_density = np.full(rows, self.scheme.rho0)
+        self.back_velocity_viscous = np.zeros((rows, self.dim))
+        self._two_sided_members = np.zeros(0, dtype=np.int64)
+
+    def set_two_sided(self, body_id: int, normals: np.ndarray, offsets: np.ndarray) -> None:
+        """Make one body two-sided. Per particle, in :meth:`body_members` order: the fluid at
+        x is on particle w's own side where normals_w·(x − x_w) + offsets_w ≥ 0
+        (:attr:`fluid.bodies.BodyParticles.side_normal`)."""
+        if not self.two_sided:
+            raise ValueError("set_two_sided needs SchemeParameters(two_sided_bodies=True)")
+        members = self.body_members(body_id)
+        normals = np.asarray(normals, dtype=float)
+        offsets = np.asarray(offsets, dtype=float)
+        if normals.shape != (members.shape[0], self.dim) or offsets.shape != members.shape:
+            raise ValueError(f"the side normals and offsets of body {body_id} must have shapes "
+                             f"{(members.shape[0], self.dim)} and {members.shape}, got "
+                             f"{normals.shape} and {offsets.shape}")
+        self.side_normal[members] = normals
+        self.side_offset[members] = offsets
         self._index_lists()
 
     def _allocate_sps(self, n: int) -> None:
@@ -323,6 +365,10 @@ class Simulation:
         self._density_floor = np.where(kind == FLUID, 0.0, self.scheme.rho0)
         self._no_slip = np.where(kind == BODY, self.scheme.body_no_slip,
                                  self.scheme.no_slip).astype(np.int8)
+        if self.two_sided:
+            has_normal = np.any(self.side_normal != 0.0, axis=1)
+            self._two_sided_members = np.flatnonzero(has_normal & (kind == BODY)).astype(
+                np.int64)
 
     def body_members(self, body_id: int) -> np.ndarray:
         """Indices of the particles of one body, in identity order (stable across reorders)."""
@@ -388,7 +434,18 @@ class Simulation:
                 cell_index, order, cell_start, nx, ny, nz, self.period,
                 s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, self._no_slip,
                 self.velocity_viscous, s.background_pressure,
+                self.side_normal, self.side_offset, 1, p.pressure, p.density,
             )
+            if self.two_sided:
+                self._adami_wall_state(
+                    self._two_sided_members, p.position, p.velocity, p.density, p.pressure,
+                    p.kind, self.wall_acceleration,
+                    cell_index, order, cell_start, nx, ny, nz, self.period,
+                    s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, self._no_slip,
+                    self.back_velocity_viscous, s.background_pressure,
+                    self.side_normal, self.side_offset, -1, self.back_pressure,
+                    self.back_density,
+                )
             velocity_viscous = self.velocity_viscous
         else:
             velocity_viscous = p.velocity
@@ -408,6 +465,8 @@ class Simulation:
             self.gravity, self.body_acceleration, self.w_dp,
             r.acceleration, r.density_rate, r.xsph_velocity, r.max_mu, r.neighbour_count,
             r.concentration_gradient, r.position_divergence,
+            self.side_normal, self.side_offset, self.back_pressure, self.back_density,
+            self.back_velocity_viscous,
         )
         self.evaluations += 1
 
@@ -499,6 +558,9 @@ class Simulation:
         if self.viscosity_id == VISCOSITY_SPS:
             self.sps_tau = extend_rows(self.sps_tau, extra)
             self.eddy_viscosity = extend_rows(self.eddy_viscosity, extra)
+        if self.two_sided:
+            for name in self.TWO_SIDED_ARRAYS:
+                setattr(self, name, extend_rows(getattr(self, name), extra))
         self._index_lists()
 
     def reorder(self) -> None:
@@ -514,6 +576,9 @@ class Simulation:
         if self.viscosity_id == VISCOSITY_SPS:
             self.sps_tau = np.ascontiguousarray(self.sps_tau[order])
             self.eddy_viscosity = np.ascontiguousarray(self.eddy_viscosity[order])
+        if self.two_sided:
+            for name in self.TWO_SIDED_ARRAYS:
+                setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         self._index_lists()
 
     # ------------------------------------------------------------------- guard
@@ -651,6 +716,8 @@ class Simulation:
         if self.viscosity_id == VISCOSITY_SPS:
             extra["sps_tau"] = self.sps_tau
             extra["eddy_viscosity"] = self.eddy_viscosity
+        if self.two_sided:
+            extra.update({name: getattr(self, name) for name in self.TWO_SIDED_ARRAYS})
         if self.open_boundaries is not None:
             attrs.update(self.open_boundaries.checkpoint_attrs())
         return self.particles.arrays(), attrs, extra
@@ -679,6 +746,13 @@ class Simulation:
         if "sps_tau" in extra:
             self.sps_tau = np.array(extra["sps_tau"])
             self.eddy_viscosity = np.array(extra["eddy_viscosity"])
+        self._allocate_two_sided(n)
+        if self.two_sided:
+            if "side_normal" not in extra:
+                raise ValueError("the checkpoint was written without two-sided bodies; this run "
+                                 "has one (bodies.<name>.two_sided = true): start it afresh")
+            for name in self.TWO_SIDED_ARRAYS:
+                setattr(self, name, np.array(extra[name]))
         if self.open_boundaries is not None:
             self.open_boundaries.restore_attrs(attrs)
         self.cells = CellList(self.grid, n)
