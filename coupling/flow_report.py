@@ -63,7 +63,10 @@ def scheme_label(summary: dict) -> str:
     fluid = summary["config"]["fluid"]
     kernel = {"cubic_spline": "cubic", "wendland_c2": "Wendland C2"}.get(fluid["kernel"],
                                                                          fluid["kernel"])
-    return f"{kernel}, h = {fluid['h_factor']:g} dp, shifting {fluid['shifting']}"
+    label = f"{kernel}, h = {fluid['h_factor']:g} dp, shifting {fluid['shifting']}"
+    if any(body.get("two_sided") for body in summary["config"].get("bodies", {}).values()):
+        label += ", two-sided body"
+    return label
 
 
 def dp_per_d(summary: dict) -> float:

@@ -331,7 +331,9 @@ class Simulation:
     def set_two_sided(self, body_id: int, normals: np.ndarray, offsets: np.ndarray) -> None:
         """Make one body two-sided. Per particle, in :meth:`body_members` order: the fluid at
         x is on particle w's own side where normals_w·(x − x_w) + offsets_w ≥ 0
-        (:attr:`fluid.bodies.BodyParticles.side_normal`)."""
+        (:attr:`fluid.bodies.BodyParticles.side_normal`). The split moves with each particle
+        but keeps its built orientation: a body that turns by θ (a bending bar's slope) tilts
+        it by θ against the body, which the small deflections of linear elasticity allow."""
         if not self.two_sided:
             raise ValueError("set_two_sided needs SchemeParameters(two_sided_bodies=True)")
         members = self.body_members(body_id)
