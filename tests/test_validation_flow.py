@@ -380,7 +380,19 @@ def test_current_3d_coarse(tmp_path):
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("case", CURRENT_CASES)
+@pytest.mark.parametrize("case", [
+    *CURRENT_CASES[:-1],
+    pytest.param("current-re1e5", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured at D/15 with the case's scheme (clean 6a22881, 4372 s, 30,061 steps, "
+        "117,120 particles): mean Cd 0.0049, Cl amplitude 0.325, spectral St 0.048 with peak "
+        "quality 216, fluid mass -0.59 %. Target: a shedding lift, a clear spectral peak of "
+        "at least two cycles in the 25 D/U window; the peak holds 1.2, so it is the window's "
+        "slow swing, not a period (the mean crossings give St 0.25 +/- 0.19 over 2 cycles). "
+        "Cause, as at Re 1e4 and 5e4 (README, \"What resolution can capture\"): at D/15 the "
+        "flow stays attached, near-potential, with almost no drag and no regular shedding; "
+        "the boundary layer (about D/sqrt(Re) = 0.003 D) is twenty times thinner than one "
+        "particle (dp = 0.067 D)."))),
+])
 def test_current_production(case):
     """Production 2D runs of the Table 3 states: they shed vortices and stay bounded; Re 214
     is compared with the Re 200 band in docs/validation.md, Re ≥ 1e4 with the subcritical
@@ -389,12 +401,22 @@ def test_current_production(case):
     Measured, with the cases' scheme at D/15: Re 214 (6dcc7ce, 2263 s) Cd 0.973, Cl amplitude
     0.235, St 0.212, peak quality 3122; Re 1e4 (2d5d484, 3966 s, 30,026 steps) Cd 0.015, Cl
     amplitude 0.167, St 0.112, peak quality 193, fluid mass -0.58 %; Re 5e4 (dc1e693, 3882 s)
-    Cd 0.003, Cl amplitude 0.224, St 0.126, peak quality 79. At Re >= 1e4 the flow stays
+    Cd 0.003, Cl amplitude 0.224, St 0.126, peak quality 79; Re 1e5 (6a22881, 4372 s) Cd
+    0.0049, Cl amplitude 0.325, St 0.048, peak quality 216. At Re >= 1e4 the flow stays
     attached (near-potential, so almost no drag) and the lift is broadband, which is what the
     README's "What resolution can capture" explains; the assertion is only that the run sheds
-    a lift with a clear spectral peak, and the Cd comparison is in docs/validation.md."""
+    a lift with a clear spectral peak, and the Cd comparison is in docs/validation.md.
+
+    "Sheds" needs the peak to be a period: at least two cycles in the analysis window (the
+    spectrum's bins are one cycle per window apart, so a peak in the lowest ones is a trend).
+    The window is 25 D/U: Re 214 holds 5.3 cycles, Re 1e4 2.8, Re 5e4 3.15, Re 1e5 1.2."""
     s = run_case(case, VALIDATION_OUT / case)
-    assert body(s)["spectrum_peak_quality"] > 20
+    b = body(s)
+    assert b["spectrum_peak_quality"] > 20
+    t0, t1 = b["analysis_window_s"]
+    diameter = next(iter(s["config"]["bodies"].values()))["diameter"]
+    cycles = b["strouhal"] * (t1 - t0) * b["reference_speed_m_s"] / diameter
+    assert cycles >= 2.0, cycles
 
 
 @pytest.mark.validate
