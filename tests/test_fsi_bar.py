@@ -256,6 +256,26 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "driven; and the cylinder alone already has +5.2 % drag at D/20 with this scheme (DFG "
     "2D-1). The case's scheme (Wendland C2, h = 2 dp, Lind shifting) passes at the same "
     "D/20."))),
+    pytest.param("turek-hron-fsi1-two-sided", ("bodies.flag.two_sided=true",), id="two-sided"),
+    pytest.param("turek-hron-fsi1-two-sided-24s",
+                 ("bodies.flag.two_sided=true", "time.end=24.0",
+                  "metrics.analysis_window=[12.0,24.0]"),
+                 id="two-sided-24s", marks=pytest.mark.xfail(strict=True, reason=(
+    "Measured: the two-sided run continued to 24 s (0e19aca, resumed at 36133af; 2770 s in "
+    "all) and averaged over 12-24 s gives tip uy 0.953 mm (+16.1 %), ux -0.6 %, drag 13.94 "
+    "N/m (-2.5 %), lift 0.751 N/m (-1.7 %). Target: each within 10 % of Turek & Hron, so uy "
+    "misses, now on the high side. The tip's 3 s means over 12-24 s are 0.96, 0.98, 0.84 "
+    "and 1.03 mm and over 3-24 s it is 0.921 mm (+12.2 %), against 0.815 mm (-0.8 %) for "
+    "the one-sided bar (test [24s]). Suspected cause: the wander plus a bar load above what "
+    "the reference deflection implies (the bar alone matches the plane-strain strip to 1 %, "
+    "test_plane_strain_bar_matches_the_strip_reference). The two-sided bar carries the "
+    "whole pressure difference (the one-sided bar's four rows carry 95 % of it, "
+    "tests/test_two_sided.py), and its own lift is about 7 % above the one-sided bar's "
+    "(3-12 s); the rest of the 13 % between the two 3-24 s "
+    "uy means is the wander, which the two-sided bar keeps (root moment 0.0455-0.0534 N m/m "
+    "in 3 s means over 12-24 s), so the thin-body leak was not its cause. Next: where along "
+    "the bar the load exceeds the reference's (root, faces, the tip column, which stays "
+    "one-sided), and both bars at D/30."))),
     pytest.param("turek-hron-fsi1-24s", ("time.end=24.0", "metrics.analysis_window=[12.0,24.0]"),
                  id="24s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured: the case's run continued to 24 s (resumed at f3877cd; 2767 s in all) and "
@@ -307,7 +327,12 @@ def test_fsi1_production_matches_turek_hron(name, sets):
     13.84, 13.90, 13.96 N/m and 0.731, 0.741, 0.755 N/m), but the tip is not: the bar's root
     moment wanders at about 0.25 Hz (0.5 s means 0.031-0.060 N m/m), and the uy means over
     the same windows are 0.82, 1.10 and 0.85 mm (std 0.28 mm within 9-12 s; the 3-12 s mean
-    is +12 %). So the uy pass depends on where the 3 s window falls in that wander."""
+    is +12 %). So the uy pass depends on where the 3 s window falls in that wander.
+
+    With the bar two-sided (``bodies.flag.two_sided``, so that its faces' pressures no longer
+    mix; 0e19aca, 1297 s): uy +5.7 %, ux -2.1 %, drag -2.5 %, lift +2.6 %. The bar's own lift
+    over 3-6, 6-9 and 9-12 s is 0.455, 0.445 and 0.457 N/m (one-sided 0.403, 0.445, 0.414),
+    but its tip still wanders: 0.70, 1.07 and 0.87 mm."""
     from coupling.coupling_report import FSI1_REFERENCE, FSI1_TOLERANCE, fsi1_values
 
     values = fsi1_values(run_fsi1_production(name, *sets))
