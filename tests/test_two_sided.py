@@ -176,3 +176,24 @@ def test_the_cylinder_bar_splits_at_the_bar_mid_plane():
     np.testing.assert_allclose(rings.side_offset,
                                np.linalg.norm(rings.position - [cx, cy], axis=1))
     np.testing.assert_array_equal(rings.side_normal, rings.normal)
+
+
+def test_a_two_sided_checkpoint_resumes_bit_for_bit():
+    """The per-face arrays travel with the checkpoint: a restored plate steps on exactly as
+    the uninterrupted one; a one-sided checkpoint is refused by a two-sided run."""
+    whole = _plate_between_two_pressures(2, two_sided=True)
+    for _ in range(3):
+        whole.step()
+    arrays, attrs, extra = whole.checkpoint_state()
+    arrays = {k: v.copy() for k, v in arrays.items()}
+    extra = {k: v.copy() for k, v in extra.items()}
+    resumed = _plate_between_two_pressures(2, two_sided=True)
+    resumed.restore_state(arrays, attrs, extra)
+    for _ in range(3):
+        whole.step()
+        resumed.step()
+    assert np.array_equal(whole.particles.position, resumed.particles.position)
+    assert np.array_equal(whole.back_pressure, resumed.back_pressure)
+    one_sided = _plate_between_two_pressures(2, two_sided=False)
+    with pytest.raises(ValueError, match="two_sided"):
+        resumed.restore_state(*one_sided.checkpoint_state())
