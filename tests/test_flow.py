@@ -121,6 +121,9 @@ def _flow_table(**sections) -> dict:
     ({"metrics": {"analysis_window": [2.0, 1.0]}}, "metrics.analysis_window"),
     ({"bodies": {"pier": {"colour": "red"}}}, "bodies.pier.colour"),
     ({"case": {"type": "tank"}}, "[bodies] needs a flow case"),
+    ({"walls": {"type": "dbc"}, "bodies": {"pier": {"two_sided": True}}},
+     "'bodies.pier.two_sided' is true, but walls.type = 'dbc': a wall state per face needs the "
+     "Adami walls (walls.type = 'adami')"),
 ])
 def test_flow_config_errors_name_the_key(change, fragment):
     table = _flow_table()

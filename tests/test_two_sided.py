@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coupling.config import ConfigError, config_from_table, load_case
+from coupling.config import load_case
 from coupling.runner import build_simulation
 from fluid.equations import tait_coefficient, tait_density
 from fluid.forces import BodyForces
@@ -135,22 +135,6 @@ def test_two_sided_leaves_a_convex_body_bit_for_bit():
     assert np.all(two.back_pressure[members] == two.scheme.background_pressure)
     forces = [BodyForces(s, [np.array([0.4, 0.25])]).load(0).force for s in sims]
     assert np.array_equal(forces[0], forces[1])
-
-
-def test_two_sided_needs_adami_walls():
-    table = {
-        "case": {"type": "flow"},
-        "geometry": {"tank_size": [1.0, 0.5], "water_origin": [0.0, 0.0],
-                     "water_size": [1.0, 0.5]},
-        "boundaries": {"x": "open", "y": "periodic"},
-        "flow": {"velocity": 1.0},
-        "fluid": {"dp": 0.02, "gravity": 0.0, "viscosity": "laminar", "nu": 1e-3},
-        "walls": {"type": "dbc"},
-        "bodies": {"pier": {"center": [0.4, 0.25], "diameter": 0.1, "two_sided": True}},
-    }
-    with pytest.raises(ConfigError) as err:
-        config_from_table(table)
-    assert "bodies.pier.two_sided" in str(err.value) and "adami" in str(err.value)
 
 
 def test_the_cylinder_bar_splits_at_the_bar_mid_plane():
