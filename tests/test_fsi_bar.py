@@ -360,13 +360,15 @@ def fsi1_one_and_two_way(suffix: str, sets: tuple[str, ...]) -> tuple[dict, dict
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("suffix, sets", [pytest.param("", (), id="case"),
-                                          pytest.param("-cubic", FIRST_SCHEME, id="cubic")])
+@pytest.mark.parametrize("suffix, sets", [
+    pytest.param("", (), id="case"),
+    pytest.param("-two-sided", ("bodies.flag.two_sided=true",), id="two-sided"),
+    pytest.param("-cubic", FIRST_SCHEME, id="cubic")])
 def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
     """One-way, the flow never sees the bar bend: its lift is that of the rigid bar (CFD1,
     1.119 N/m in the reference), above the coupled 0.764 N/m. Measured at D/20: 0.990 against
-    two-way 0.756 N/m with the case's scheme (d3dbbfc), 1.046 against 0.916 N/m with the
-    first scheme (d86c8aa)."""
+    two-way 0.756 N/m with the case's scheme (d3dbbfc), 1.047 against 0.784 N/m with the bar
+    two-sided (6d6578d and 0e19aca), 1.046 against 0.916 N/m with the first scheme (d86c8aa)."""
     one, two = fsi1_one_and_two_way(suffix, sets)
     assert one["lift"] > two["lift"]
 
@@ -384,6 +386,7 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
         "by 0.05 mm. The rigid bar's own load wanders too (root moment 0.0704, 0.0856 and "
         "0.0473 N m/m over 3-6, 6-9 and 9-12 s; docs/validation.md, the bar-load table), so "
         "the one-way tip follows the fluid's wander. Next: a longer run and window."))),
+    pytest.param("-two-sided", ("bodies.flag.two_sided=true",), id="two-sided"),
     pytest.param("-cubic", FIRST_SCHEME, id="cubic", marks=pytest.mark.xfail(strict=True, reason=(
         "The first scheme, measured at D/20 (code of d86c8aa): one-way tip uy 0.670 mm < "
         "two-way 1.175 mm, against the expectation (target: above it). The two-way uy is "
@@ -392,7 +395,11 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
 ])
 def test_fsi1_one_way_tip_deflection_above_two_way(suffix, sets):
     """The one-way bar carries the rigid bar's larger lift (see the test above) and no
-    feedback from its own bending, so its tip deflection should exceed the coupled one."""
+    feedback from its own bending, so its tip deflection should exceed the coupled one.
+    Measured with the bar two-sided at D/20 (one-way 6d6578d, 1317 s; two-way 0e19aca), over
+    9-12 s: 1.237 against 0.868 mm. Over 3-6 and 6-9 s the one-way uy is 2.09 and 2.16 mm
+    against 0.70 and 1.07 mm, so with the faces' pressures kept apart the order holds in every
+    window, where the one-sided pair swaps in the last one (the xfail above)."""
     one, two = fsi1_one_and_two_way(suffix, sets)
     assert one["uy"] > two["uy"]
 
