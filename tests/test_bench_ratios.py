@@ -1,0 +1,23 @@
+"""The benchmark's cost ratio of an optional model (bench/run_bench.py)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+SPEC = importlib.util.spec_from_file_location(
+    "run_bench", Path(__file__).resolve().parents[1] / "bench" / "run_bench.py")
+run_bench = importlib.util.module_from_spec(SPEC)
+SPEC.loader.exec_module(run_bench)
+
+
+def test_two_sided_ratio_is_time_per_particle_step_with_over_without():
+    rows = {run_bench.ONE_SIDED: {"particle_steps_per_s": 3.0e6},
+            run_bench.TWO_SIDED: {"particle_steps_per_s": 2.4e6}}
+    assert run_bench.cost_ratios(rows)["two_sided_body_time_ratio"] == pytest.approx(1.25)
+
+
+def test_a_failed_row_gives_no_ratio():
+    rows = {run_bench.ONE_SIDED: {"particle_steps_per_s": 3.0e6},
+            run_bench.TWO_SIDED: {"error": "killed"}}
+    assert run_bench.cost_ratios(rows) == {}
