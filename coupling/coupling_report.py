@@ -281,8 +281,8 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
 FSI1_REFERENCE = {"ux": 2.27e-5, "uy": 8.209e-4, "drag": 14.295, "lift": 0.7638}
 FSI1_TOLERANCE = 0.10
 #: Each case's run, the two-way run continued to 24 s (window 12-24 s), the three with the bar
-#: two-sided (bodies.flag.two_sided: two-way, to 24 s, one-way), then the first scheme's (cubic spline, h = 1.3 dp, no
-#: shifting, 0.5 ms windows), kept for comparison.
+#: two-sided (bodies.flag.two_sided: two-way, to 24 s, one-way), then the first scheme's
+#: (cubic spline, h = 1.3 dp, no shifting, 0.5 ms windows), kept for comparison.
 FSI1_RUNS = [("turek-hron-fsi1", "two-way"), ("turek-hron-fsi1-oneway", "one-way"),
              ("turek-hron-fsi1-24s", "two-way"),
              ("turek-hron-fsi1-two-sided", "two-way"), ("turek-hron-fsi1-two-sided-24s", "two-way"),
@@ -365,20 +365,23 @@ def _bar_load_cells(run: Path, summary: dict) -> str:
     """The bar-load table's three cells: Fy, Mz and Mz / Fy over the last three windows."""
     if not (run / "structure_base_reaction.csv").exists():
         return "(run older than the base reaction series) | |"
-    loads = bar_load_window_means(run, _last_three_windows(summary))
+    loads = bar_load_window_means(run, last_three_windows(summary))
     fy = ", ".join(f"{f:.3f}" for f, _ in loads)
     mz = ", ".join(f"{m:.4f}" for _, m in loads)
     centre = ", ".join(f"{m / f:.3f}" for f, m in loads)
     return f"{fy} | {mz} | {centre}"
 
 
-def _last_three_windows(summary: dict) -> list[tuple[float, float]]:
+def last_three_windows(summary: dict) -> list[tuple[float, float]]:
+    """The last three 3 s windows before the analysis window's end, those that start at t >= 0
+    (a run shorter than 9 s has fewer)."""
     end = summary["metrics"]["bodies"]["flag"]["analysis_window_s"][1]
-    return [(end - 9.0 + 3.0 * k, end - 6.0 + 3.0 * k) for k in range(3)]
+    windows = [(end - 9.0 + 3.0 * k, end - 6.0 + 3.0 * k) for k in range(3)]
+    return [(t0, t1) for t0, t1 in windows if t0 >= 0.0]
 
 
 def _uy_windows(run: Path, summary: dict) -> str:
-    windows = _last_three_windows(summary)
+    windows = last_three_windows(summary)
     means = tip_uy_window_means(run, windows)
     return ", ".join(f"{m * 1e3:.2f} ({t0:g}–{t1:g} s)" for m, (t0, t1) in zip(means, windows,
                                                                               strict=True))

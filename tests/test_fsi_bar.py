@@ -238,6 +238,17 @@ def test_bar_load_window_means_give_lift_and_moment(tmp_path):
     np.testing.assert_allclose(loads, [(3.0, 0.3), (9.0, 0.9)], rtol=1e-12)
 
 
+def test_fsi1_report_windows_start_at_zero_or_later():
+    from coupling.coupling_report import last_three_windows
+
+    def summary(end):
+        return {"metrics": {"bodies": {"flag": {"analysis_window_s": [0.0, end]}}}}
+
+    assert last_three_windows(summary(12.0)) == [(3.0, 6.0), (6.0, 9.0), (9.0, 12.0)]
+    assert last_three_windows(summary(7.0)) == [(1.0, 4.0), (4.0, 7.0)]
+    assert last_three_windows(summary(2.0)) == []
+
+
 #: The first scheme's FSI1 configuration: the cubic spline with 0.5 ms windows.
 FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
 
