@@ -86,21 +86,23 @@ def mesh_and_write(path: Path, dim: int, order: int) -> Path:
     gmsh.model.mesh.generate(dim)
     if order == 2:
         gmsh.model.mesh.setOrder(2)
-        # Untangle curved elements that the straight-sided mesh bends too far (coarse meshes
-        # of curved surfaces): elastic analogy plus optimisation of the scaled Jacobian.
-        gmsh.option.setNumber("Mesh.HighOrderOptimize", 2)
-        try:
-            gmsh.model.mesh.optimize("HighOrder")
-        except Exception as error:  # noqa: BLE001 - gmsh raises a bare Exception
-            # gmsh raises when an optimisation pass misses its target quality, which on
-            # coarse curved meshes (h = D/2) happens or not depending on what the process
-            # meshed before; the mesh is still usable when no element is inverted.
+        # gmsh's high-order optimisation is not reproducible: on a coarse curved mesh (h = D/2)
+        # it moves the mid-side nodes differently in each process and after each earlier mesh
+        # (measured: five runs, five different files, and P2 cantilever tips 1 % apart). So it
+        # runs only where it is needed, to untangle an element that curving inverted.
+        if not min_scaled_jacobian(dim) > 0.0:
+            gmsh.option.setNumber("Mesh.HighOrderOptimize", 2)
+            error = None
+            try:
+                gmsh.model.mesh.optimize("HighOrder")
+            except Exception as raised:  # noqa: BLE001 - gmsh raises a bare Exception
+                error = raised  # a missed quality target; fine if nothing is inverted
             worst = min_scaled_jacobian(dim)
             if not worst > 0.0:
                 raise ValueError(
                     f"the second-order mesh has inverted elements (smallest scaled Jacobian "
                     f"{worst:.3g}) after gmsh's high-order optimisation ({error}); choose a "
-                    "smaller mesh_size") from error
+                    "smaller mesh_size")
     gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
     gmsh.option.setNumber("Mesh.SaveAll", 0)  # only elements that belong to a physical group
     path = Path(path)
@@ -112,7 +114,8 @@ def mesh_and_write(path: Path, dim: int, order: int) -> Path:
 
 
 #: Bump when a generator's output changes for the same parameters, to invalidate caches.
-GENERATOR_VERSION = 1
+#: 2: second-order meshes are optimised only when curving inverts an element.
+GENERATOR_VERSION = 2
 
 
 def parameter_hash(kind: str, params: dict) -> str:

@@ -60,22 +60,22 @@ def test_second_order_mesh(tmp_path):
     assert element_types == [11]  # 10-node tetrahedra
 
 
-def test_coarse_second_order_mesh_survives_a_missed_optimisation_target(tmp_path):
-    """h = D/2 at P2: gmsh's high-order pass misses its quality target (measured: it raises
-    "Failed to reach critical value ... ScaledJac" in a fresh process, and after some other
-    meshes but not all), yet no element is inverted; the mesh is kept, in any order."""
+def test_coarse_second_order_mesh_is_the_same_file_in_any_order(tmp_path):
+    """h = D/2 at P2: curving leaves no element inverted (smallest scaled Jacobian measured
+    0.0104), so gmsh's high-order optimisation, which gave a different file in every process
+    and after every earlier mesh, does not run, and the same parameters give the same file."""
     from meshes._gmsh import min_scaled_jacobian
 
     coarse = dict(diameter=0.5, length=5.0, mesh_size=0.25, order=2)
     first, _ = cached_msh(tmp_path / "first", "cylinder", **coarse)
     cached_msh(tmp_path / "other", "cylinder", diameter=0.5, length=1.0, mesh_size=0.2, order=2)
     again, _ = cached_msh(tmp_path / "again", "cylinder", **coarse)
-    for path in (first, again):
-        _, element_types = read_groups(path)
-        assert element_types == [11]
-        with gmsh_session("quality"):
-            gmsh.merge(str(path))
-            assert min_scaled_jacobian(3) > 0.0
+    assert first.read_bytes() == again.read_bytes()
+    _, element_types = read_groups(first)
+    assert element_types == [11]
+    with gmsh_session("quality"):
+        gmsh.merge(str(first))
+        assert min_scaled_jacobian(3) > 0.0
 
 
 def test_cache_by_parameters(tmp_path):
