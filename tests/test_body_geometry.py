@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -350,3 +351,28 @@ def test_cylinder_bar_is_2d_only(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_case(tmp_path)
     assert "bodies.flag.shape" in str(err.value) and "2D" in str(err.value)
+
+
+@pytest.mark.parametrize("lid", [False, True])
+def test_a_3d_pier_reaches_the_headroom_or_through_the_lid(lid):
+    """Under a free surface the pier rises into the headroom; under a lid (a closed channel)
+    it stops at the lid's outer wall layer, replacing the lid's particles inside it as it does
+    the floor's, so no pier particle lies outside the domain."""
+    from coupling.runner import build_simulation
+
+    case = "current-re1e4-3d" if lid else "current-re1e5-3d"
+    cfg = load_case(Path(__file__).resolve().parents[1] / "cases" / case, ["fluid.dp=0.025"])
+    assert cfg.boundaries.lid == lid
+    body, = body_particle_sets(cfg)
+    dp, height = cfg.fluid.dp, cfg.geometry.tank_size[-1]
+    expected_top = height + (cfg.wall_layers - 0.5) * dp if lid else height * (
+        1.0 + cfg.geometry.headroom) - 0.5 * dp
+    assert body.position[:, 2].max() == pytest.approx(expected_top, abs=0.51 * dp)
+    sim = build_simulation(cfg)
+    p = sim.particles
+    assert np.all(p.position[:, 2] < sim.grid.upper[2])
+    assert np.all(p.position[:, 2] >= sim.grid.origin[2])
+    if lid:
+        walls = p.position[p.kind != BODY]
+        near_axis = np.hypot(walls[:, 0] - 0.4, walls[:, 1] - 0.4) < 0.5 * 0.1 - 0.5 * dp
+        assert not np.any(near_axis & (walls[:, 2] > height))  # the pier replaced the lid there
