@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from .conftest import CASES, FIRST_SCHEME, REPO, sphfsi
@@ -377,6 +378,26 @@ def test_current_3d_coarse(tmp_path):
     assert 0.3 < b["cd_mean"] < 5.0, b
     forces = (tmp_path / "c3d" / "forces_pier.csv").read_text().splitlines()[0].split(",")
     assert forces[:7] == ["t", "Fx", "Fy", "Fz", "Mx", "My", "Mz"]
+
+
+def test_current_3d_coarse_under_a_lid(tmp_path):
+    """current-re1e4-3d's rigid lid at D/4 for 3 D/U: bounded, a drag of the right order, no
+    vertical force (gravity is off and the pier runs from the floor's wall layers into the
+    lid's, so no face of it looks up or down), and, with the inflow uniform and the bed and
+    lid free-slip, a load uniform over the depth: its moment about the bed is Fx d/2."""
+    depth = 0.2
+    out = tmp_path / "lid"
+    s = run_case("current-re1e4-3d", out, "fluid.dp=0.025",
+                 f"geometry.tank_size=[0.8,0.5,{depth}]", f"geometry.water_size=[0.8,0.5,{depth}]",
+                 "bodies.pier.center=[0.3,0.25]", "time.end=3.0", "flow.ramp_time=1.0",
+                 "flow.perturbation_time=1.0", "metrics.analysis_window=[1.5,3.0]",
+                 "output.snapshots=false", "output.interval=1.5")
+    assert 0.3 < body(s, "pier")["cd_mean"] < 5.0
+    forces = np.genfromtxt(out / "forces_pier.csv", delimiter=",", names=True)
+    late = forces["t"] >= 1.5
+    fx, fz, my = (forces[k][late].mean() for k in ("Fx", "Fz", "My"))
+    assert abs(fz) < 1e-3 * fx
+    assert my / fx == pytest.approx(0.5 * depth, rel=0.05)
 
 
 @pytest.mark.validate
