@@ -28,8 +28,8 @@ RE100_REFERENCE = {"cd_mean": 1.355, "strouhal": 0.1675}  # band centres
 #: the nearest published band for Re >= 1e4: subcritical, 3D turbulent wake
 SUBCRITICAL_CD = (1.0, 1.2)
 CURRENTS = ["current-re214", "current-re1e4", "current-re5e4", "current-re1e5"]
-#: the 2D Table 3 runs, then the 3D ones (no resolved 3D run at Re 214)
-CURRENT_RUNS = CURRENTS + [f"{c}-3d" for c in CURRENTS[1:]]
+#: the 2D Table 3 runs, then the coarse 3D ones
+CURRENT_RUNS = CURRENTS + [f"{c}-3d" for c in CURRENTS]
 EXTREMES = ["c0-5U", "cfl-0.5", "cfl-1.0", "cfl-1.5", "re1e5-no-turbulence", "re1e5-sps",
             "cylinder-5-particles"]
 
@@ -261,7 +261,7 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    series, points = [], []
+    series, points, points_3d = [], [], []
     for run in CURRENT_RUNS:
         summary = runs / run / "summary.json"
         if not summary.exists():
@@ -275,8 +275,12 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
             time_unit = (recorded["config"]["bodies"][body]["diameter"]
                          / metrics["inflow_speed_m_s"])
             series.append((run, time_unit, np.genfromtxt(path, delimiter=",", names=True)))
+        lift = metrics["bodies"][body]["fy_amplitude_n"]
         if run in CURRENTS:
-            points.append((metrics["reynolds"], metrics["bodies"][body]["fy_amplitude_n"]))
+            points.append((metrics["reynolds"], lift))
+        else:  # a 3D pier: per metre of its wetted length, the water depth
+            depth = recorded["config"]["geometry"]["water_size"][-1]
+            points_3d.append((metrics["reynolds"], lift / depth))
     if not series:
         return []
     images.mkdir(parents=True, exist_ok=True)
@@ -289,14 +293,18 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(images / "current_lift_histories.png", dpi=110)
     plt.close(fig)
-    if not points:
+    if not points and not points_3d:
         return ["current_lift_histories.png"]
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    re, lift = np.array(points).T
-    ax.loglog(re, lift, "o-")
+    for values, style, label in ((points, "o-", "2D"),
+                                 (points_3d, "s--", "3D, per metre of wetted length")):
+        if values:
+            re, lift = np.array(sorted(values)).T
+            ax.loglog(re, lift, style, label=label)
+    ax.legend(fontsize=8)
     ax.set_xlabel("Re")
     ax.set_ylabel("lift amplitude (N per metre of cylinder)")
-    ax.set_title("Lift force against Re (the paper's Fig. 13), 2D")
+    ax.set_title("Lift force against Re (the paper's Fig. 13)")
     fig.tight_layout()
     fig.savefig(images / "current_lift_against_re.png", dpi=110)
     plt.close(fig)

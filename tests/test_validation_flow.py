@@ -441,7 +441,7 @@ def test_current_production(case):
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("case", ["current-re1e4-3d", "current-re5e4-3d", "current-re1e5-3d"])
+@pytest.mark.parametrize("case", [f"{c}-3d" for c in CURRENT_CASES])
 def test_current_3d_production(case):
     s = run_case(case, VALIDATION_OUT / case)
     assert 0.3 < body(s, "pier")["cd_mean"] < 5.0
