@@ -10,6 +10,9 @@ number of steps is timed. Reported per run:
 - peak memory per particle (resident set size above the interpreter's baseline);
 - rate evaluations per step of the integrator.
 
+Also the cost of an optional model as a ratio of two rows of the same run (``cost_ratios``).
+``--only`` and ``--quick`` write ``bench/out/partial.{json,md}`` and leave the full results alone.
+
 Speed is measured here, never asserted in tests. Compare rows of one run, not across machines.
 """
 
@@ -71,11 +74,29 @@ def configurations(quick: bool) -> list[dict]:
     for per_a, label in [(8, "3d-1e4"), (17, "3d-1e5"), (30, "3d-5e5")][: 2 if quick else 3]:
         runs.append({"name": f"dam-break-{label}", **dam_break_3d(per_a)})
     # The cost of the second wall state that thin bodies need (bodies.<name>.two_sided): the
-    # same cylinder flow with it off and on.
-    runs.append({"name": ONE_SIDED, "case": "cylinder-re20", "sets": []})
-    runs.append({"name": TWO_SIDED, "case": "cylinder-re20",
-                 "sets": ["bodies.cylinder.two_sided=true"]})
+    # same cylinder flow with it off and on, twice in turn (the best of each is kept).
+    for _ in range(2):
+        runs.append({"name": ONE_SIDED, "case": "cylinder-re20", "sets": []})
+        runs.append({"name": TWO_SIDED, "case": "cylinder-re20",
+                     "sets": ["bodies.cylinder.two_sided=true"]})
     return runs
+
+
+def best_of_repeats(results: list[dict]) -> list[dict]:
+    """One row per name: a repeated configuration keeps its fastest run (the least disturbed
+    on a shared machine) and lists every run's particle-steps/s."""
+    rows: dict[str, dict] = {}
+    for r in results:
+        kept = rows.get(r["name"])
+        rate = r.get("particle_steps_per_s")  # None for a failed run
+        if kept is None:
+            rows[r["name"]] = {**r, "repeats_particle_steps_per_s": [rate]}
+            continue
+        rates = [*kept["repeats_particle_steps_per_s"], rate]
+        if rate is not None and rate > kept.get("particle_steps_per_s", -math.inf):
+            kept = dict(r)
+        rows[r["name"]] = {**kept, "repeats_particle_steps_per_s": rates}
+    return list(rows.values())
 
 
 ONE_SIDED = "cylinder-re20-2d"
@@ -186,6 +207,7 @@ def main() -> None:
         results.append(result)
         rate = result.get("particle_steps_per_s", math.nan)
         print(f"{spec['name']}: {rate:.3g} particle-steps/s", flush=True)
+    results = best_of_repeats(results)
     by_name = {r["name"]: r for r in results}
     targets = {}
     if "casedambreak-dualsphysics" in by_name and "error" not in by_name[
@@ -224,8 +246,8 @@ def main() -> None:
     from coupling.output import provenance
 
     out["provenance"] = provenance(results[0].get("threads", 0) if results else 0)
-    # A partial run (--only) goes beside the full results instead of replacing them.
-    stem = REPO / "bench" / ("out/only" if args.only else "results")
+    # A partial run (--only, --quick) goes beside the full results instead of replacing them.
+    stem = REPO / "bench" / ("out/partial" if args.only or args.quick else "results")
     stem.parent.mkdir(parents=True, exist_ok=True)
     stem.with_suffix(".json").write_text(json.dumps(out, indent=2))
     stem.with_suffix(".md").write_text(

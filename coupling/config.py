@@ -62,7 +62,7 @@ class GeometrySection:
     headroom: float = option(
         0.5,
         "Free space above the tank top that particles may reach before the run stops, as a "
-        "fraction of the tank height (the tank has no lid).",
+        "fraction of the tank height (unused under boundaries.lid).",
         minimum=0.0,
     )
 
@@ -431,6 +431,16 @@ class CaseConfig:
         return self.geometry.water_origin[-1] + self.geometry.water_size[-1]
 
     @property
+    def body_top(self) -> float:
+        """Where a body standing on the bed ends: in the lid's outer wall layer (the floor's
+        and the lid's particles inside it give way to its own), or, under a free surface, at
+        the top of the headroom."""
+        height = self.geometry.tank_size[-1]
+        if self.boundaries.lid:
+            return height + self.wall_layers * self.fluid.dp
+        return height * (1.0 + self.geometry.headroom)
+
+    @property
     def reference_length(self) -> float:
         if self.flow.reference_length > 0.0:
             return self.flow.reference_length
@@ -760,7 +770,25 @@ def check_flow(cfg: CaseConfig) -> None:
                 f"[bodies] needs a flow case: case.type is {cfg.case.type!r}; use "
                 f"case.type = 'flow' (allowed with bodies: {', '.join(FLOW_CASE_TYPES)})."
             )
+        if cfg.boundaries.lid:
+            raise ConfigError(
+                f"Key 'boundaries.lid' is true, but case.type is {cfg.case.type!r}, whose tank "
+                f"is open at the top; a lid needs a flow case ({', '.join(FLOW_CASE_TYPES)})."
+            )
         return
+    if cfg.boundaries.lid:
+        vertical = "xyz"[cfg.dim - 1]
+        if cfg.axes[-1] != "walls":
+            raise ConfigError(
+                f"Key 'boundaries.lid' is true, but boundaries.{vertical} is "
+                f"{cfg.axes[-1]!r}; a lid closes a vertical axis with walls "
+                f"(boundaries.{vertical} = 'walls').")
+        if abs(cfg.water_level - g.tank_size[-1]) > 1e-9 * g.tank_size[-1]:
+            raise ConfigError(
+                f"Key 'boundaries.lid' is true, but the water ends at {cfg.water_level:g} m, "
+                f"below the lid at the tank top ({g.tank_size[-1]:g} m, geometry.tank_size); "
+                "a closed channel is full: make geometry.water_origin + water_size reach the "
+                "tank top.")
     for k, axis in enumerate(cfg.axes):
         key = "xyz"[k]
         if axis == "open" and k != 0:

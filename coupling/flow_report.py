@@ -235,10 +235,12 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
         name = next(iter(m["bodies"]))
         b = m["bodies"][name]
         rows.append((run, m["reynolds"], b))
-        if m["reynolds"] < 1000:
+        if m["reynolds"] < 1000 and run in CURRENTS:  # the 2D Re 200 band fits 2D runs only
             band = BANDS["cylinder-re200"]
             cd, amp, st = (_nearest_band_mark(b.get(key), band[key])
                            for key in ("cd_mean", "cl_amplitude", "strouhal"))
+        elif m["reynolds"] < 1000:
+            cd, amp, st = (_num(b.get(key)) for key in ("cd_mean", "cl_amplitude", "strouhal"))
         else:
             cd = _nearest_band_mark(b.get("cd_mean"), SUBCRITICAL_CD)
             amp, st = _num(b.get("cl_amplitude")), _num(b.get("strouhal"))
@@ -254,8 +256,8 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
 
 
 def plot_currents(runs: Path, images: Path) -> list[str]:
-    """The Figs. 11-12 lift histories (2D and 3D runs) and, from the 2D runs, the Fig. 13 lift
-    against Re; the names of the images written."""
+    """The Figs. 11-12 lift histories (2D and 3D runs) and the Fig. 13 lift against Re (2D per
+    metre of cylinder, 3D per metre of wetted length); the names of the images written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -275,12 +277,12 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
             time_unit = (recorded["config"]["bodies"][body]["diameter"]
                          / metrics["inflow_speed_m_s"])
             series.append((run, time_unit, np.genfromtxt(path, delimiter=",", names=True)))
-        lift = metrics["bodies"][body]["fy_amplitude_n"]
-        if run in CURRENTS:
-            points.append((metrics["reynolds"], lift))
-        else:  # a 3D pier: per metre of its wetted length, the water depth
-            depth = recorded["config"]["geometry"]["water_size"][-1]
-            points_3d.append((metrics["reynolds"], lift / depth))
+        b = metrics["bodies"][body]
+        # Per metre: the reference area is D times the wetted length (times 1 m in 2D).
+        lift = (b.get("fy_amplitude_n") or math.nan) * (
+            recorded["config"]["bodies"][body]["diameter"] / (b.get("reference_area") or math.nan))
+        if math.isfinite(lift):
+            (points if run in CURRENTS else points_3d).append((metrics["reynolds"], lift))
     if not series:
         return []
     images.mkdir(parents=True, exist_ok=True)
@@ -297,7 +299,7 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
         return ["current_lift_histories.png"]
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for values, style, label in ((points, "o-", "2D"),
-                                 (points_3d, "s--", "3D, per metre of wetted length")):
+                                 (points_3d, "s", "3D, per metre of wetted length")):
         if values:
             re, lift = np.array(sorted(values)).T
             ax.loglog(re, lift, style, label=label)

@@ -83,11 +83,7 @@ def body_particle_sets(cfg: CaseConfig) -> list:
     `cylinder-bar` body (2D) the rings plus the bar's lattice."""
     dp = cfg.fluid.dp
     layers_default = cfg.wall_layers
-    height = cfg.geometry.tank_size[-1]
-    # A 3D pier runs through the floor's wall layers and up through the lid's (a closed
-    # channel), or into the headroom above a free surface.
-    top = height + cfg.wall_layers * dp if cfg.boundaries.lid else height * (
-        1.0 + cfg.geometry.headroom)
+    top = cfg.body_top
     sets = []
     for name, body in cfg.bodies:
         layers = body.layers or layers_default

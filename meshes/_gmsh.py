@@ -91,18 +91,7 @@ def mesh_and_write(path: Path, dim: int, order: int) -> Path:
         # (measured: five runs, five different files, and P2 cantilever tips 1 % apart). So it
         # runs only where it is needed, to untangle an element that curving inverted.
         if not min_scaled_jacobian(dim) > 0.0:
-            gmsh.option.setNumber("Mesh.HighOrderOptimize", 2)
-            error = None
-            try:
-                gmsh.model.mesh.optimize("HighOrder")
-            except Exception as raised:  # noqa: BLE001 - gmsh raises a bare Exception
-                error = raised  # a missed quality target; fine if nothing is inverted
-            worst = min_scaled_jacobian(dim)
-            if not worst > 0.0:
-                raise ValueError(
-                    f"the second-order mesh has inverted elements (smallest scaled Jacobian "
-                    f"{worst:.3g}) after gmsh's high-order optimisation ({error}); choose a "
-                    "smaller mesh_size")
+            untangle_second_order(dim)
     gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
     gmsh.option.setNumber("Mesh.SaveAll", 0)  # only elements that belong to a physical group
     path = Path(path)
@@ -111,6 +100,25 @@ def mesh_and_write(path: Path, dim: int, order: int) -> Path:
     gmsh.write(str(tmp))
     os.replace(tmp, path)
     return path
+
+
+def untangle_second_order(dim: int) -> None:
+    """gmsh's high-order optimisation (elastic analogy, then the scaled Jacobian), for a
+    second-order mesh with an inverted element; raises ValueError if one stays inverted."""
+    gmsh.option.setNumber("Mesh.HighOrderOptimize", 2)
+    missed = ""
+    try:
+        gmsh.model.mesh.optimize("HighOrder")
+    except Exception as error:  # noqa: BLE001 - gmsh raises a bare Exception
+        missed = f" (gmsh: {error})"  # a missed quality target; fine if nothing is inverted
+    finally:
+        gmsh.option.setNumber("Mesh.HighOrderOptimize", 0)
+    worst = min_scaled_jacobian(dim)
+    if not worst > 0.0:
+        raise ValueError(
+            f"the second-order mesh has inverted elements (smallest scaled Jacobian "
+            f"{worst:.3g}) after gmsh's high-order optimisation{missed}; choose a smaller "
+            "mesh_size")
 
 
 #: Bump when a generator's output changes for the same parameters, to invalidate caches.

@@ -21,3 +21,15 @@ def test_a_failed_row_gives_no_ratio():
     rows = {run_bench.ONE_SIDED: {"particle_steps_per_s": 3.0e6},
             run_bench.TWO_SIDED: {"error": "killed"}}
     assert run_bench.cost_ratios(rows) == {}
+
+
+def test_a_repeated_configuration_keeps_its_fastest_run_and_lists_all():
+    rows = run_bench.best_of_repeats([
+        {"name": "a", "particle_steps_per_s": 2.0, "seconds": 5.0},
+        {"name": "b", "particle_steps_per_s": 1.0},
+        {"name": "a", "particle_steps_per_s": 3.0, "seconds": 4.0},
+        {"name": "a", "error": "killed"}])
+    a, b = rows
+    assert (a["particle_steps_per_s"], a["seconds"]) == (3.0, 4.0)
+    assert a["repeats_particle_steps_per_s"] == [2.0, 3.0, None]
+    assert b["repeats_particle_steps_per_s"] == [1.0]

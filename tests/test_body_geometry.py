@@ -365,9 +365,11 @@ def test_a_3d_pier_reaches_the_headroom_or_through_the_lid(lid):
     assert cfg.boundaries.lid == lid
     body, = body_particle_sets(cfg)
     dp, height = cfg.fluid.dp, cfg.geometry.tank_size[-1]
-    expected_top = height + (cfg.wall_layers - 0.5) * dp if lid else height * (
-        1.0 + cfg.geometry.headroom) - 0.5 * dp
-    assert body.position[:, 2].max() == pytest.approx(expected_top, abs=0.51 * dp)
+    # Three wall layers at dp = 0.025 m. Lid: the tank top at 0.3 m plus three layers, the
+    # topmost particle half a spacing below 0.375 m. Free surface: a 0.4 m tank with 50 %
+    # headroom, up to 0.6 m.
+    assert cfg.wall_layers == 3
+    assert body.position[:, 2].max() == pytest.approx(0.3625 if lid else 0.5875, abs=1e-9)
     sim = build_simulation(cfg)
     p = sim.particles
     assert np.all(p.position[:, 2] < sim.grid.upper[2])

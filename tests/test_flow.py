@@ -124,6 +124,10 @@ def _flow_table(**sections) -> dict:
     ({"walls": {"type": "dbc"}, "bodies": {"pier": {"two_sided": True}}},
      "'bodies.pier.two_sided' is true, but walls.type = 'dbc': a wall state per face needs the "
      "Adami walls (walls.type = 'adami')"),
+    ({"boundaries": {"lid": True}},
+     "'boundaries.lid' is true, but boundaries.y is 'periodic'"),
+    ({"boundaries": {"y": "walls", "lid": True}, "geometry": {"water_size": [1.0, 0.4]}},
+     "'boundaries.lid' is true, but the water ends at 0.4 m, below the lid"),
 ])
 def test_flow_config_errors_name_the_key(change, fragment):
     table = _flow_table()
@@ -135,6 +139,14 @@ def test_flow_config_errors_name_the_key(change, fragment):
     with pytest.raises(ConfigError) as err:
         config_from_table(table)
     assert fragment in str(err.value)
+
+
+def test_a_lid_needs_a_flow_case():
+    table = {"case": {"type": "tank"}, "boundaries": {"lid": True},
+             "geometry": {"tank_size": [1.0, 0.5], "water_origin": [0.0, 0.0],
+                          "water_size": [0.4, 0.3]}, "fluid": {"dp": 0.02}}
+    with pytest.raises(ConfigError, match="'boundaries.lid' is true, but case.type is 'tank'"):
+        config_from_table(table)
 
 
 def test_reynolds_sets_the_inflow_speed():

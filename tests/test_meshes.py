@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import gmsh
 import numpy as np
 import pytest
@@ -71,11 +75,35 @@ def test_coarse_second_order_mesh_is_the_same_file_in_any_order(tmp_path):
     cached_msh(tmp_path / "other", "cylinder", diameter=0.5, length=1.0, mesh_size=0.2, order=2)
     again, _ = cached_msh(tmp_path / "again", "cylinder", **coarse)
     assert first.read_bytes() == again.read_bytes()
+    # and in another process, where gmsh's optimisation differed too
+    script = ("import sys; from meshes import cached_msh; "
+              "cached_msh(sys.argv[1], 'cylinder', diameter=0.5, length=5.0, mesh_size=0.25, "
+              "order=2)")
+    subprocess.run([sys.executable, "-c", script, str(tmp_path / "process")], check=True,
+                   cwd=Path(__file__).resolve().parents[1])
+    elsewhere, = (tmp_path / "process").glob("mesh_cylinder_*.msh")
+    assert elsewhere.read_bytes() == first.read_bytes()
     _, element_types = read_groups(first)
     assert element_types == [11]
     with gmsh_session("quality"):
         gmsh.merge(str(first))
         assert min_scaled_jacobian(3) > 0.0
+
+
+def test_untangling_leaves_the_optimisation_switched_off():
+    """The optimisation (run only for an inverted element) keeps every element valid and does
+    not leak its option into the next mesh of the same gmsh session."""
+    from meshes._gmsh import min_scaled_jacobian, untangle_second_order
+
+    with gmsh_session("untangle"):
+        gmsh.model.occ.addCylinder(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.25)
+        gmsh.model.occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.25)
+        gmsh.model.mesh.generate(3)
+        gmsh.model.mesh.setOrder(2)
+        untangle_second_order(3)
+        assert min_scaled_jacobian(3) > 0.0
+        assert gmsh.option.getNumber("Mesh.HighOrderOptimize") == 0
 
 
 def test_cache_by_parameters(tmp_path):

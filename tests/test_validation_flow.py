@@ -383,8 +383,10 @@ def test_current_3d_coarse(tmp_path):
 def test_current_3d_coarse_under_a_lid(tmp_path):
     """current-re1e4-3d's rigid lid at D/4 for 3 D/U: bounded, a drag of the right order, no
     vertical force (gravity is off and the pier runs from the floor's wall layers into the
-    lid's, so no face of it looks up or down), and, with the inflow uniform and the bed and
-    lid free-slip, a load uniform over the depth: its moment about the bed is Fx d/2."""
+    lid's, so no face of it looks up or down; measured Fz/Fx 2e-7 over 1.5-3 s), and a flow
+    mirror-symmetric about mid-depth (a uniform inflow between a free-slip bed and lid), so the
+    moment about the bed is Fx d/2 (measured 0.99998 of it). A pier that stopped short of the
+    lid, or a lid that was missing, would break that symmetry."""
     depth = 0.2
     out = tmp_path / "lid"
     s = run_case("current-re1e4-3d", out, "fluid.dp=0.025",
@@ -443,5 +445,18 @@ def test_current_production(case):
 @pytest.mark.validate
 @pytest.mark.parametrize("case", [f"{c}-3d" for c in CURRENT_CASES])
 def test_current_3d_production(case):
+    """The load's order on the coarse 3D pier; under a rigid lid (Re 214 and 1e4) also the
+    checks of test_current_3d_coarse_under_a_lid: no vertical force, and the moment about the
+    bed at Fx d/2 by the flow's symmetry about mid-depth."""
     s = run_case(case, VALIDATION_OUT / case)
-    assert 0.3 < body(s, "pier")["cd_mean"] < 5.0
+    b = body(s, "pier")
+    assert 0.3 < b["cd_mean"] < 5.0
+    if s["config"]["boundaries"]["lid"]:
+        forces = np.genfromtxt(VALIDATION_OUT / case / "forces_pier.csv", delimiter=",",
+                               names=True)
+        t0, t1 = b["analysis_window_s"]
+        window = (forces["t"] >= t0) & (forces["t"] <= t1)
+        fx, fz, my = (forces[k][window].mean() for k in ("Fx", "Fz", "My"))
+        assert abs(fz) < 1e-3 * fx
+        depth = s["config"]["geometry"]["water_size"][-1]
+        assert my / fx == pytest.approx(0.5 * depth, rel=0.05)
