@@ -835,6 +835,11 @@ def check_flow(cfg: CaseConfig) -> None:
             f"({', '.join(f'{n}: {b.slip}' for n, b in cfg.bodies)}); all bodies of a case must "
             "share one."
         )
+    if cfg.bodies and cfg.dim == 3 and cfg.axes[-1] != "walls":
+        raise ConfigError(
+            f"Key 'boundaries.z' has value {cfg.axes[-1]!r}, but a 3D body stands on the bed "
+            f"and runs up from the floor's wall layers: with [bodies] use boundaries.z = "
+            f"'walls' (bodies: {', '.join(n for n, _ in cfg.bodies)}).")
     for name, body in cfg.bodies:
         if len(body.center) != 2:
             raise ConfigError(

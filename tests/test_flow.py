@@ -126,6 +126,9 @@ def _flow_table(**sections) -> dict:
      "Adami walls (walls.type = 'adami')"),
     ({"boundaries": {"lid": True}},
      "'boundaries.lid' is true, but boundaries.y is 'periodic'"),
+    ({"geometry": {"tank_size": [1.0, 0.5, 0.3], "water_origin": [0.0, 0.0, 0.0],
+                   "water_size": [1.0, 0.5, 0.3]}, "boundaries": {"z": "periodic"}},
+     "'boundaries.z' has value 'periodic', but a 3D body stands on the bed"),
     ({"boundaries": {"y": "walls", "lid": True}, "geometry": {"water_size": [1.0, 0.4]}},
      "'boundaries.lid' is true, but the water ends at 0.4 m, below the lid"),
 ])
