@@ -231,6 +231,13 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
         if s is None:
             lines.append(missing(run))
             continue
+        if s.get("status") != "completed":
+            d = s.get("diagnostic", {})
+            cause = str(d.get("likely_cause", s.get("reason", ""))).replace("|", "/")
+            lines.append(f"| {run} | failed at step {d.get('step', '?')}, t = "
+                         f"{_num(d.get('time_s'), '.4g')} s of {s['config']['time']['end']:g} s: "
+                         f"{cause} | | | | | | | {s['wall_time_s']:.0f} s | {rev(s)} |")
+            continue
         m = s["metrics"]
         name = next(iter(m["bodies"]))
         b = m["bodies"][name]
@@ -269,6 +276,8 @@ def plot_currents(runs: Path, images: Path) -> list[str]:
         if not summary.exists():
             continue
         recorded = json.loads(summary.read_text())
+        if recorded.get("status") != "completed":
+            continue
         metrics = recorded["metrics"]
         body = next(iter(metrics["bodies"]))
         path = runs / run / f"forces_{body}.csv"

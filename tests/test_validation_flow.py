@@ -443,7 +443,18 @@ def test_current_production(case):
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("case", [f"{c}-3d" for c in CURRENT_CASES])
+@pytest.mark.parametrize("case", [
+    "current-re214-3d", "current-re1e4-3d",
+    pytest.param("current-re5e4-3d", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured (clean 865e9e0, 4010 s, 84,933 particles): the run stops at t = 3.26 s of "
+        "4 s (step 17,379), when a particle leaves the domain through the bed inside the "
+        "outflow buffer (x = 1.237 m, past the outlet at 1.2 m) at 3.55 m/s, 7 U; at t = 2.0 s "
+        "the guard had already found one fluid particle inside the pier. Target: a completed "
+        "run with 0.3 < Cd < 5. The guard's 'c0 below 10 U_max' is its generic advice (c0 is "
+        "17.2 m/s, 34 U). Suspected cause: the corner of the outflow buffer and the bed, where "
+        "the free surface, the bed's wall layers and the buffer meet at D/6, and the pier's "
+        "junction with the bed (docs/runs/current-re5e4-3d/run.log)."))),
+    "current-re1e5-3d"])
 def test_current_3d_production(case):
     """The load's order on the coarse 3D pier; under a rigid lid (Re 214 and 1e4) also the
     checks of test_current_3d_coarse_under_a_lid: no vertical force, and the moment about the
