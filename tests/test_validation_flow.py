@@ -383,10 +383,10 @@ def test_current_3d_coarse(tmp_path):
 def test_current_3d_coarse_under_a_lid(tmp_path):
     """current-re1e4-3d's rigid lid at D/4 for 3 D/U: bounded, a drag of the right order, no
     vertical force (gravity is off and the pier runs from the floor's wall layers into the
-    lid's, so no face of it looks up or down; measured Fz/Fx 2e-7 over 1.5-3 s), and a flow
-    mirror-symmetric about mid-depth (a uniform inflow between a free-slip bed and lid), so the
-    moment about the bed is Fx d/2 (measured 0.99998 of it). A pier that stopped short of the
-    lid, or a lid that was missing, would break that symmetry."""
+    lid's, so no face of it looks up or down; measured |Fz|/Fx 6e-6 over 1.5-3 s with the
+    case's c0 = 20 U), and a flow mirror-symmetric about mid-depth (a uniform inflow between a
+    free-slip bed and lid), so the moment about the bed is Fx d/2 (measured 0.99998 of it). A
+    pier that stopped short of the lid, or a lid that was missing, would break that symmetry."""
     depth = 0.2
     out = tmp_path / "lid"
     s = run_case("current-re1e4-3d", out, "fluid.dp=0.025",
@@ -456,18 +456,33 @@ def test_current_production(case):
         "junction with the bed (docs/runs/current-re5e4-3d/run.log)."))),
     "current-re1e5-3d"])
 def test_current_3d_production(case):
-    """The load's order on the coarse 3D pier; under a rigid lid (Re 214 and 1e4) also the
-    checks of test_current_3d_coarse_under_a_lid: no vertical force, and the moment about the
-    bed at Fx d/2 by the flow's symmetry about mid-depth."""
+    """The load's order on the coarse 3D pier."""
     s = run_case(case, VALIDATION_OUT / case)
-    b = body(s, "pier")
-    assert 0.3 < b["cd_mean"] < 5.0
-    if s["config"]["boundaries"]["lid"]:
-        forces = np.genfromtxt(VALIDATION_OUT / case / "forces_pier.csv", delimiter=",",
-                               names=True)
-        t0, t1 = b["analysis_window_s"]
-        window = (forces["t"] >= t0) & (forces["t"] <= t1)
-        fx, fz, my = (forces[k][window].mean() for k in ("Fx", "Fz", "My"))
-        assert abs(fz) < 1e-3 * fx
-        depth = s["config"]["geometry"]["water_size"][-1]
-        assert my / fx == pytest.approx(0.5 * depth, rel=0.05)
+    assert 0.3 < body(s, "pier")["cd_mean"] < 5.0
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("case", [
+    "current-re214-3d",
+    pytest.param("current-re1e4-3d", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured (f067c07 with c0 = 20 U, 2266 s): over 10-20 s the mean Fz is -3.0e-4 N, "
+        "2.4e-3 of the mean Fx (0.124 N), against the bound 1e-3; the moment about the bed "
+        "is 1.018 of Fx d/2, inside its 5 %. Suspected cause: sampling, not a broken "
+        "symmetry. Fz fluctuates with a std of 0.010 N (8 % of Fx) in the 3D wake, and its "
+        "2 s means range from -1.9e-2 to +3.0e-3 of Fx, so a 10 D/U window cannot resolve a "
+        "mean below a few 1e-3 of Fx. The bound was set from the symmetry before this run; the "
+        "coarse run of make test (2 D/U, a laminar-like wake) gives 6e-6."))),
+])
+def test_current_3d_lid_symmetry(case):
+    """Under the rigid lid, the checks of test_current_3d_coarse_under_a_lid on the production
+    run: no mean vertical force, and the moment about the bed at Fx d/2 by the flow's mirror
+    symmetry about mid-depth."""
+    s = run_case(case, VALIDATION_OUT / case)
+    assert s["config"]["boundaries"]["lid"]
+    forces = np.genfromtxt(VALIDATION_OUT / case / "forces_pier.csv", delimiter=",", names=True)
+    t0, t1 = body(s, "pier")["analysis_window_s"]
+    window = (forces["t"] >= t0) & (forces["t"] <= t1)
+    fx, fz, my = (forces[k][window].mean() for k in ("Fx", "Fz", "My"))
+    depth = s["config"]["geometry"]["water_size"][-1]
+    assert my / fx == pytest.approx(0.5 * depth, rel=0.05)
+    assert abs(fz) < 1e-3 * fx
