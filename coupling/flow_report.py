@@ -231,10 +231,11 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
         if s is None:
             lines.append(missing(run))
             continue
+        label = f"{run} (rigid lid)" if s["config"]["boundaries"].get("lid") else run
         if s.get("status") != "completed":
             d = s.get("diagnostic", {})
             cause = str(d.get("likely_cause", s.get("reason", ""))).replace("|", "/")
-            lines.append(f"| {run} | failed at step {d.get('step', '?')}, t = "
+            lines.append(f"| {label} | failed at step {d.get('step', '?')}, t = "
                          f"{_num(d.get('time_s'), '.4g')} s of {s['config']['time']['end']:g} s: "
                          f"{cause} | | | | | | | {s['wall_time_s']:.0f} s | {rev(s)} |")
             continue
@@ -252,7 +253,7 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
             cd = _nearest_band_mark(b.get("cd_mean"), SUBCRITICAL_CD)
             amp, st = _num(b.get("cl_amplitude")), _num(b.get("strouhal"))
         lines.append(
-            f"| {run} | {m['reynolds']:.4g} | {m['inflow_speed_m_s']:.4g} | {dp_per_d(s):.0f} | "
+            f"| {label} | {m['reynolds']:.4g} | {m['inflow_speed_m_s']:.4g} | {dp_per_d(s):.0f} | "
             f"{cd} | {amp} | {_num(b.get('fy_amplitude_n'), '.4g')} | {st} | "
             f"{s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")

@@ -323,3 +323,26 @@ def test_crossing_cell_recomputes_from_the_forces_csv_of_an_older_run(tmp_path):
     assert crossing_cell(summary, tmp_path) == "0.2000 ± 0.0000 (4)"
     summary["metrics"]["bodies"]["cylinder"].update(expected)
     assert crossing_cell(summary, tmp_path / "absent") == "0.2000 ± 0.0000 (4)"
+
+
+def test_currents_table_lists_a_failed_run_and_marks_a_lid(tmp_path):
+    from coupling.flow_report import currents_section
+
+    failed = {"status": "failed", "wall_time_s": 4010.0,
+              "config": {"boundaries": {"lid": False}, "time": {"end": 4.0}},
+              "diagnostic": {"step": 17379, "time_s": 3.2598, "likely_cause": "a | b"}}
+    lid = {"status": "completed", "wall_time_s": 2266.0,
+           "config": {"boundaries": {"lid": True}, "fluid": {"dp": 0.1 / 6},
+                      "bodies": {"pier": {"diameter": 0.1}}},
+           "metrics": {"reynolds": 1e4, "inflow_speed_m_s": 0.1,
+                       "bodies": {"pier": {"cd_mean": 0.83, "cl_amplitude": 0.257,
+                                           "fy_amplitude_n": 0.0385, "strouhal": 0.078}}}}
+    runs = {"current-re5e4-3d": failed, "current-re1e4-3d": lid}
+    lines: list[str] = []
+    currents_section(lines, runs.get, lambda run: f"| {run} | missing |", lambda s: "rev",
+                     str, tmp_path, tmp_path / "img")
+    assert ("| current-re5e4-3d | failed at step 17379, t = 3.26 s of 4 s: a / b | | | | | | | "
+            "4010 s | rev |") in lines
+    row = next(line for line in lines if line.startswith("| current-re1e4-3d"))
+    assert row.startswith("| current-re1e4-3d (rigid lid) | 1e+04 | 0.1 | 6 | 0.830")
+    assert "| current-re214 | missing |" in lines
