@@ -395,11 +395,17 @@ def test_current_3d_coarse_under_a_lid(tmp_path):
                  "flow.perturbation_time=1.0", "metrics.analysis_window=[1.5,3.0]",
                  "output.snapshots=false", "output.interval=1.5")
     assert 0.3 < body(s, "pier")["cd_mean"] < 5.0
-    forces = np.genfromtxt(out / "forces_pier.csv", delimiter=",", names=True)
-    late = forces["t"] >= 1.5
-    fx, fz, my = (forces[k][late].mean() for k in ("Fx", "Fz", "My"))
-    assert abs(fz) < 1e-3 * fx
+    assert_lid_symmetry(out, (1.5, 3.0), depth)
+
+
+def assert_lid_symmetry(run: Path, window: tuple[float, float], depth: float) -> None:
+    """Under a lid, over the window: no mean vertical force on the pier, and its moment about
+    the bed at Fx d/2 (the flow's mirror symmetry about mid-depth)."""
+    forces = np.genfromtxt(run / "forces_pier.csv", delimiter=",", names=True)
+    inside = (forces["t"] >= window[0]) & (forces["t"] <= window[1])
+    fx, fz, my = (forces[k][inside].mean() for k in ("Fx", "Fz", "My"))
     assert my / fx == pytest.approx(0.5 * depth, rel=0.05)
+    assert abs(fz) < 1e-3 * fx
 
 
 @pytest.mark.validate
@@ -483,10 +489,5 @@ def test_current_3d_lid_symmetry(case):
     symmetry about mid-depth."""
     s = run_case(case, VALIDATION_OUT / case)
     assert s["config"]["boundaries"]["lid"]
-    forces = np.genfromtxt(VALIDATION_OUT / case / "forces_pier.csv", delimiter=",", names=True)
-    t0, t1 = body(s, "pier")["analysis_window_s"]
-    window = (forces["t"] >= t0) & (forces["t"] <= t1)
-    fx, fz, my = (forces[k][window].mean() for k in ("Fx", "Fz", "My"))
-    depth = s["config"]["geometry"]["water_size"][-1]
-    assert my / fx == pytest.approx(0.5 * depth, rel=0.05)
-    assert abs(fz) < 1e-3 * fx
+    assert_lid_symmetry(VALIDATION_OUT / case, tuple(body(s, "pier")["analysis_window_s"]),
+                        s["config"]["geometry"]["water_size"][-1])
