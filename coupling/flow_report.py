@@ -225,7 +225,6 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
               "| run | Re | U (m/s) | D/dp | mean Cd | Cl amplitude | "
               "lift amplitude (N/m in 2D, N in 3D) | St | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|---|"]
-    rows = []
     for run in CURRENT_RUNS:
         s = load(run)
         if s is None:
@@ -242,7 +241,6 @@ def currents_section(lines: list[str], load, missing, rev, pct, runs: Path,
         m = s["metrics"]
         name = next(iter(m["bodies"]))
         b = m["bodies"][name]
-        rows.append((run, m["reynolds"], b))
         if m["reynolds"] < 1000 and run in CURRENTS:  # the 2D Re 200 band fits 2D runs only
             band = BANDS["cylinder-re200"]
             cd, amp, st = (_nearest_band_mark(b.get(key), band[key])
