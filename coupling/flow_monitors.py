@@ -161,10 +161,10 @@ class FlowMonitor(Monitor):
                                 sim.step_count, p.position[rows], surface["normal"],
                                 surface["area"], sim.gauge_pressure()[rows], force,
                                 0.5 * sim.scheme.dp)
+        super().snapshot(sim)
         self._check_leaks(sim)
 
     def _check_leaks(self, sim: Simulation) -> None:
-        self.check_wall_leaks(sim)
         for body, count in sim.fluid_inside_bodies().items():
             if count > self.fluid_inside_max[body]:
                 logging.getLogger("sphfsi").warning(

@@ -22,8 +22,9 @@ BANDS = {
 }
 #: a case's run with the first scheme, where it is not named ``<case>-cubic``
 FIRST_SCHEME_RUNS = {"cylinder-re100": "cylinder-re100-d-over-dp-20-verlet-cubic"}
-#: runs of a case at another D/dp with its scheme, shown under it (Re 100 has its own table)
-RESOLUTION_RUNS = {"cylinder-re200": ("cylinder-re200-d-over-dp-15",)}
+#: runs of a case shown under it with its scheme: at another D/dp (Re 100 has its own table),
+#: or continued past the case's end
+CASE_VARIANT_RUNS = {"cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder-re200-9s")}
 RE100_REFERENCE = {"cd_mean": 1.355, "strouhal": 0.1675}  # band centres
 #: the nearest published band for Re >= 1e4: subcritical, 3D turbulent wake
 SUBCRITICAL_CD = (1.0, 1.2)
@@ -122,8 +123,9 @@ def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> N
               "published bands from ../shared/references (Re 20: Cd 2.00–2.22; Re 100: Cd "
               "1.33–1.38, Cl amplitude 0.25–0.34, St 0.160–0.175; Re 200: Cd 1.17–1.40, Cl "
               "amplitude 0.50–0.75, St 0.19–0.20).", "",
-              "Each case's run first, then the case at another D/dp (`-d-over-dp-N`); a "
-              "`-cubic` row is the same case with the first scheme "
+              "Each case's run first, then the case at another D/dp (`-d-over-dp-N`) or its run "
+              "continued to a later end with a longer window (`-Ns`: to N s); a `-cubic` row "
+              "is the same case with the first scheme "
               "(cubic spline, h = 1.3 dp, no shifting), kept for comparison.", "",
               "St is the lift spectrum's peak; the column after it checks it with the lift's "
               "mean crossings over the same window: St from the mean period ± its standard "
@@ -133,7 +135,7 @@ def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> N
               "St from crossings | window (s) | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for case in ("cylinder-re20", "cylinder-re100", "cylinder-re200"):
-        for run in (case, *RESOLUTION_RUNS.get(case, ()),
+        for run in (case, *CASE_VARIANT_RUNS.get(case, ()),
                     FIRST_SCHEME_RUNS.get(case, f"{case}-cubic")):
             s = load(run)
             if s is None:

@@ -16,7 +16,7 @@ import numpy as np
 from coupling.config import CaseConfig
 from coupling.output import CsvSeries
 from fluid.particles import FLUID
-from fluid.simulation import Simulation
+from fluid.simulation import WALL_LEAK_ADVICE, Simulation
 
 REFERENCE_DIR = Path(__file__).parent / "references"
 MARTIN_MOYCE_SERIES = "mm_a2.25in"
@@ -89,18 +89,21 @@ class Monitor:
         """Called after every step (the flow monitors integrate forces here)."""
 
     def snapshot(self, sim: Simulation) -> None:
-        """Called at every output interval (the flow monitors write body-surface data)."""
+        """Called at every output interval: the check for fluid in the walls (and the flow
+        monitors write body-surface data)."""
         self.check_wall_leaks(sim)
 
     def check_wall_leaks(self, sim: Simulation) -> None:
-        """Warn in run.log when more fluid than before has got into the walls."""
+        """Warn in run.log when more fluid than before has got into the walls. Fluid that
+        leaks into a bed can run along inside it for seconds before it stops the run
+        (current-re5e4-3d: from t = 0.4 s to 3.26 s), so the leak is reported when it starts."""
         count, deepest = sim.fluid_inside_walls()
         if count > self.fluid_in_walls_max:
-            where = [round(float(x), 4) for x in sim.particles.position[deepest]]
+            where = ", ".join(f"{float(x):.6g}" for x in sim.particles.position[deepest])
             logging.getLogger("sphfsi").warning(
                 "t = %.6g s: %d fluid particle(s) inside the walls (more than dp/2 beyond a "
-                "wall's inner face; the deepest at %s): the walls are too soft for this flow "
-                "there; raise fluid.c0_factor or refine fluid.dp", sim.time, count, where)
+                "wall's inner face; the deepest at [%s]): the walls are too soft for this flow "
+                "there; %s", sim.time, count, where, WALL_LEAK_ADVICE)
             self.fluid_in_walls_max = count
 
     def sample(self, sim: Simulation) -> None:

@@ -158,20 +158,28 @@ def build_simulation(cfg: CaseConfig) -> Simulation:
     return sim
 
 
-def wall_faces(cfg: CaseConfig) -> list[tuple[int, float, int]]:
-    """The inner faces of the case's walls as (axis, coordinate, side): both ends of every
-    axis with walls, except the top of the vertical one unless a lid closes it (a tank case's
-    walls are those of a flow case with walls along every axis)."""
+def wall_faces(cfg: CaseConfig) -> list[tuple[int, float, int, float]]:
+    """The inner faces of the case's walls as (axis, coordinate, side, below), for
+    :attr:`Simulation.wall_faces`: both ends of every axis with walls, except the top of the
+    vertical one unless a lid closes it. A flow case's side walls rise to the domain's top; a
+    tank's end at the tank's top, so fluid that splashes over one is not in it. A tank's far
+    walls stand where its lattice puts them, floor(L/dp)·dp."""
     size = cfg.geometry.tank_size
-    axes = cfg.axes if cfg.is_flow else ("walls",) * cfg.dim
     last = cfg.dim - 1
+    if cfg.is_flow:
+        axes, far, top = cfg.axes, [float(x) for x in size], math.inf
+    else:
+        dp = cfg.fluid.dp
+        axes = ("walls",) * cfg.dim
+        far = [math.floor(x / dp + 1e-9) * dp for x in size]
+        top = far[last]
     faces = []
     for k, kind in enumerate(axes):
         if kind != "walls":
             continue
-        faces.append((k, 0.0, -1))
+        faces.append((k, 0.0, -1, math.inf if k == last else top))
         if k < last or cfg.boundaries.lid:
-            faces.append((k, float(size[k]), 1))
+            faces.append((k, far[k], 1, math.inf if k == last else top))
     return faces
 
 

@@ -95,6 +95,12 @@ class SchemeParameters:
 MAX_STABLE_CFL = 0.3
 
 
+#: What to do about fluid found inside the walls (the run.log warning and a failure's cause)
+WALL_LEAK_ADVICE = ("raise c0 (fluid.c0, or in a flow case flow.c0_factor, which multiplies the "
+                    "current, and fluid.c0_factor, which multiplies sqrt(g·depth) when there is "
+                    "gravity), or refine fluid.dp")
+
+
 class InstabilityError(RuntimeError):
     """The run became unstable. Carries the diagnostic the user needs."""
 
@@ -306,9 +312,11 @@ class Simulation:
         self.initial_fluid_mass = float(np.sum(particles.mass[particles.kind == FLUID]))
         #: per body: surface particle identities, normals and areas (set by the builder)
         self.body_surfaces: list[dict[str, np.ndarray]] = []
-        #: the walls' inner faces as (axis, coordinate, side), side +1 where the wall lies
-        #: beyond the coordinate and −1 where it lies below it (set by the builder)
-        self.wall_faces: list[tuple[int, float, int]] = []
+        #: the walls' inner faces as (axis, coordinate, side, below): side +1 where the wall
+        #: lies beyond the coordinate and −1 where it lies below it, and the face counts only
+        #: for particles lower than ``below`` (a tank's side walls end at its top; set by the
+        #: builder)
+        self.wall_faces: list[tuple[int, float, int, float]] = []
         self.open_boundaries = open_boundaries
         if open_boundaries is not None:
             open_boundaries.attach(self)
@@ -626,8 +634,7 @@ class Simulation:
             leaks.append(f"{count} fluid particle(s) got into the walls (more than dp/2 beyond "
                          f"a wall's inner face; the deepest, particle "
                          f"{int(self.particles.ident[deepest])}, at {where}), so the walls are "
-                         "too soft for the flow there: raise fluid.c0 or fluid.c0_factor, or "
-                         "refine fluid.dp")
+                         f"too soft for the flow there: {WALL_LEAK_ADVICE}")
         if leaks:
             return "; and ".join(leaks)
         u_max = max(self.healthy_max_speed, s.reference_speed)
@@ -673,8 +680,11 @@ class Simulation:
         p = self.particles
         fluid = np.flatnonzero(p.kind == FLUID)
         depth = np.zeros(fluid.size)
-        for axis, coordinate, side in self.wall_faces:
-            depth = np.maximum(depth, side * (p.position[fluid, axis] - coordinate))
+        vertical = p.position[fluid, self.dim - 1]
+        for axis, coordinate, side, below in self.wall_faces:
+            into = np.where(vertical < below, side * (p.position[fluid, axis] - coordinate),
+                            -np.inf)
+            depth = np.fmax(depth, into)  # fmax: a non-finite position does not count
         beyond = depth > 0.5 * self.scheme.dp
         if not beyond.any():
             return 0, -1

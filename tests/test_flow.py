@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 
 import numpy as np
@@ -335,19 +336,28 @@ def test_fluid_inside_a_body_is_named_as_the_likely_cause(tmp_path):
     assert monitor.fluid_inside_max == [1]
 
 
+INF = math.inf
+
+
 @pytest.mark.parametrize(("case", "faces"), [
-    ("current-re1e4-3d", [(2, 0.0, -1), (2, 0.3, 1)]),   # x open, y periodic, a lid
-    ("current-re1e5-3d", [(2, 0.0, -1)]),                 # a free surface: the floor only
-    ("hydrostatic-2d", [(0, 0.0, -1), (0, 1.0, 1), (1, 0.0, -1)]),  # a tank, open at the top
+    ("current-re1e4-3d", [(2, 0.0, -1, INF), (2, 0.3, 1, INF)]),   # x open, y periodic, a lid
+    ("current-re1e5-3d", [(2, 0.0, -1, INF)]),                      # a free surface: the floor
+    ("dfg-2d-1", [(1, 0.0, -1, INF), (1, 0.41, 1, INF)]),           # a 2D channel: y walls
+    # tanks, open at the top: the side walls end at the tank's top
+    ("hydrostatic-2d", [(0, 0.0, -1, 1.2), (0, 1.0, 1, 1.2), (1, 0.0, -1, INF)]),
+    ("dam-break-3d", [(0, 0.0, -1, 0.17145), (0, 0.4572, 1, 0.17145), (1, 0.0, -1, 0.17145),
+                      (1, 0.05715, 1, 0.17145), (2, 0.0, -1, INF)]),
 ])
 def test_the_wall_faces_of_a_case(case, faces):
     from coupling.config import load_case
     from coupling.runner import wall_faces
 
-    assert wall_faces(load_case(CASES / case)) == faces
+    got = wall_faces(load_case(CASES / case))
+    assert [(face[0], face[2]) for face in got] == [(face[0], face[2]) for face in faces]
+    assert np.allclose([face[1:] for face in got], [face[1:] for face in faces], rtol=1e-12)
 
 
-def test_fluid_inside_the_walls_is_named_as_the_likely_cause(tmp_path):
+def test_fluid_inside_the_walls_is_named_as_the_likely_cause(tmp_path, caplog):
     """Fluid that has got more than dp/2 beyond a wall's inner face is counted and named as the
     likely cause. current-re5e4-3d's fluid sank into the bed beside the pier from t = 0.4 s,
     ran along inside it and left the domain through its underside at t = 3.26 s, and the
@@ -376,5 +386,27 @@ def test_fluid_inside_the_walls_is_named_as_the_likely_cause(tmp_path):
     assert "2 fluid particle(s) got into the walls" in cause
     assert f"particle {int(p.ident[low])}" in cause
     monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
-    monitor._check_leaks(sim)  # what the flow monitor's output-time check runs
+    with caplog.at_level(logging.WARNING, logger="sphfsi"):
+        monitor.check_wall_leaks(sim)
     assert monitor.fluid_in_walls_max == 2
+    assert "2 fluid particle(s) inside the walls" in caplog.text
+    p.position[high, 2] = np.nan  # a blown-up particle is not the deepest
+    assert sim.fluid_inside_walls() == (1, low)
+
+
+def test_a_tank_counts_fluid_in_its_walls_but_not_over_them(tmp_path):
+    """A tank's output check (the base monitor's snapshot) counts fluid beyond a wall's inner
+    face, but not fluid that has splashed over a side wall's top."""
+    from coupling.config import load_case
+    from coupling.monitors import make_monitor
+    from coupling.runner import build_simulation
+
+    cfg = load_case(CASES / "hydrostatic-2d", ["fluid.dp=0.05"])
+    sim = build_simulation(cfg)
+    p, dp = sim.particles, cfg.fluid.dp
+    fluid = np.flatnonzero(p.kind == FLUID)
+    p.position[fluid[0]] = [1.0 + 0.6 * dp, 0.5]   # into the right-hand wall
+    p.position[fluid[1]] = [1.0 + 0.6 * dp, 1.3]   # over it: above the tank's top, 1.2 m
+    monitor = make_monitor(cfg, tmp_path, None)
+    monitor.snapshot(sim)
+    assert monitor.fluid_in_walls_max == 1
