@@ -241,13 +241,24 @@ def test_cylinder_re100_production():
         "quality 31176, fluid mass -0.13 %. Target: the published bands Cd 1.17-1.40, Cl "
         "amplitude 0.50-0.75, St 0.19-0.20; Cd and Cl are inside, St is 0.0005 (0.25 %) above. "
         "From D/15 (1.018, 0.260, 0.208) the refinement moved all three towards the bands. "
-        "Suspected cause of the remaining St: blockage, not corrected (a periodic row of "
-        "cylinders 20 D apart, 5 % blockage; confinement raises St), and the window's "
-        "sampling: it holds four whole cycles, and the lift's mean crossings over it give St "
-        "0.1999 +/- 0.0006 (standard error from the cycle-to-cycle spread), inside the band and "
-        "one standard error from the spectral 0.2005, so the miss is within what the window "
-        "can resolve. Next: a wider domain (30 D) at the same D/20, about 2.4 h here, and a "
-        "longer window."))),
+        "Over this window's four cycles the lift's mean crossings give St 0.1999 +/- 0.0006, "
+        "but the same run continued to 9 s (row [cylinder-re200-9s]: ten cycles over 3.5-9 s) "
+        "gives 0.2011 spectral and 0.2009 +/- 0.0004 from the crossings, so the miss is not the "
+        "window's sampling. Suspected cause: blockage, not corrected (a periodic row of "
+        "cylinders 20 D apart, 5 % blockage; confinement raises St). Next: a wider domain "
+        "(30 D) at the same D/20, about 2.4 h here."))),
+    # The case's run continued from 6 s to 9 s: a window of ten cycles instead of four.
+    pytest.param("cylinder-re200-9s",
+                 (NO_SNAPSHOTS, "time.end=9.0", "metrics.analysis_window=[3.5,9.0]"),
+                 marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured: the case's D/20 run resumed from its 6 s checkpoint to 9 s (at clean "
+        "0adbe47; 3127 s for the 3 s, 8814 s in all) and analysed over 3.5-9 s: mean Cd 1.303, "
+        "Cl amplitude 0.568, St 0.2011 (spectral peak quality 79516; the mean crossings give "
+        "0.2009 +/- 0.0004 over 10 cycles), fluid mass -0.13 %. Target: the bands Cd "
+        "1.17-1.40, Cl amplitude 0.50-0.75, St 0.19-0.20; St is 0.0011 (0.55 %) above, about "
+        "2.2 standard errors of the crossing estimate beyond the band's edge, where the 3.5-6 "
+        "s window gave 0.2005. Suspected cause: the 5 % blockage, not corrected (see the "
+        "case's row)."))),
     # The case's run at D/15 until it moved to D/20, kept for the convergence in D/dp.
     pytest.param("cylinder-re200-d-over-dp-15", ("fluid.dp=0.006666666666666667", NO_SNAPSHOTS),
                  marks=pytest.mark.xfail(strict=True, reason=(
@@ -270,8 +281,8 @@ def test_cylinder_re100_production():
         "effective Reynolds number (a Re 100 Taylor-Green vortex decays at 2.5 nu)."))),
 ])
 def test_cylinder_re200_production(run, sets):
-    """The case's run (D/20), the case at D/15, and the same case with the first scheme
-    (cubic spline, D/20)."""
+    """The case's run (D/20), that run continued to 9 s, the case at D/15, and the same case
+    with the first scheme (cubic spline, D/20)."""
     _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / run, *sets), RE200)
 
 
