@@ -197,12 +197,16 @@ def build_flow_domain(
     outflow = ~outside_wall & wet & open_x & (x > size[0])
     fluid = ~outside_wall & wet & ~inflow & ~outflow
     for body in bodies:
-        # A body through the floor replaces the floor's wall particles inside it.
         inside = _inside_body(points, body, dp)
         fluid &= ~inside
         inflow &= ~inside
         outflow &= ~inside
-        outside_wall &= ~inside
+        # A body through the floor (or lid) replaces only the wall particles that its own
+        # particles cover. Cutting the wall lattice at the body's surface instead leaves vertical
+        # channels beside a round body, wider than the lattice's own, at the angles where the
+        # square lattice's nearest points fall inside the circle; fluid at the junction sank
+        # through them (current-re5e4-3d, t = 0.4-2 s).
+        outside_wall &= ~_near_particles(points, body.position, WALL_COVER * dp)
     groups = [(points[fluid], FLUID), (points[outside_wall], WALL), (points[inflow], INFLOW),
               (points[outflow], OUTFLOW)]
     positions = [g for g, _ in groups]
@@ -233,6 +237,11 @@ def build_flow_domain(
     box_lower = np.where([a == "periodic" for a in axes], 0.0, lo - dp)
     box_upper = np.where([a == "periodic" for a in axes], size, hi + dp)
     return FlowDomain(particles, box_lower, box_upper, body_surfaces)
+
+
+#: A wall lattice point within this many dp of a body particle is covered by the body and
+#: dropped. Just over 1/2, so that a point exactly dp/2 from a body row counts as covered.
+WALL_COVER = 0.51
 
 
 def _inside_body(points: np.ndarray, body: BodyParticles, dp: float) -> np.ndarray:

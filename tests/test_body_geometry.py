@@ -378,3 +378,52 @@ def test_a_3d_pier_reaches_the_headroom_or_through_the_lid(lid):
         walls = p.position[p.kind != BODY]
         near_axis = np.hypot(walls[:, 0] - 0.4, walls[:, 1] - 0.4) < 0.5 * 0.1 - 0.5 * dp
         assert not np.any(near_axis & (walls[:, 2] > height))  # the pier replaced the lid there
+
+
+def _largest_gap(points: np.ndarray, boundary: np.ndarray) -> float:
+    """The largest distance from any of the points to its nearest boundary particle."""
+    gap = 0.0
+    for start in range(0, len(points), 2048):
+        block = points[start:start + 2048]
+        d2 = np.sum((block[:, None, :] - boundary[None, :, :]) ** 2, axis=2)
+        gap = max(gap, float(np.sqrt(d2.min(axis=1).max())))
+    return gap
+
+
+def _bed_ring(center, r_lo: float, r_hi: float, depth: float, step: float) -> np.ndarray:
+    """Grid points (cylindrical, spaced about ``step``) of the ring r_lo ≤ r ≤ r_hi about the
+    vertical axis through ``center``, in the bed's top layer(s), −depth ≤ z ≤ 0."""
+    r = np.arange(r_lo, r_hi + 1e-12, step)
+    z = np.arange(-depth, 1e-12, step)
+    theta = np.arange(0.0, 2.0 * np.pi, step / r_hi)
+    rr, tt, zz = np.meshgrid(r, theta, z, indexing="ij")
+    return np.stack([center[0] + rr * np.cos(tt), center[1] + rr * np.sin(tt), zz],
+                    axis=-1).reshape(-1, 3)
+
+
+def test_the_bed_has_no_wider_gap_beside_a_pier_than_elsewhere():
+    """Where a pier stands on the bed, the bed's wall lattice loses only the points that the
+    pier's particles cover. Cutting it at the pier's surface (r < R) left eight vertical
+    channels through the bed beside a D/6 pier, at the angles where the square lattice's nearest
+    points fall just inside the circle: the largest empty ball in the top layer there had a
+    radius of 0.959 dp, against sqrt(3)/2 = 0.866 dp in the flat bed, and fluid sank into the
+    bed beside the pier (current-re5e4-3d). Measured now: 0.866 dp beside it too."""
+    cfg = load_case(Path(__file__).resolve().parents[1] / "cases" / "current-re5e4-3d",
+                    ["geometry.tank_size=[0.8,0.8,0.4]", "geometry.water_size=[0.8,0.8,0.3]"])
+    dp, center, radius = cfg.fluid.dp, np.array([0.4, 0.4]), 0.05
+    bodies = body_particle_sets(cfg)
+    domain = build_flow_domain(
+        np.array(cfg.geometry.tank_size), cfg.water_level, dp, cfg.fluid.rho0, 17.0,
+        cfg.fluid.gravity, cfg.wall_layers, cfg.axes, False, cfg.buffer_layers * dp, bodies,
+        headroom=0.2)
+    p = domain.particles
+    boundary = p.position[(p.kind != FLUID) & (p.position[:, 2] < 2 * dp)]
+    step = 0.1 * dp
+    beside = _bed_ring(center, radius - dp, radius + 2 * dp, dp, step)
+    far = _bed_ring(center, 4 * radius, 4 * radius + 3 * dp, dp, step)
+    near_boundary = boundary[np.hypot(*(boundary[:, :2] - center).T) < radius + 4 * dp]
+    far_boundary = boundary[np.abs(np.hypot(*(boundary[:, :2] - center).T)
+                                   - 4 * radius - 1.5 * dp) < 4 * dp]
+    gap_beside, gap_far = _largest_gap(beside, near_boundary), _largest_gap(far, far_boundary)
+    assert 0.85 * dp < gap_far < 0.87 * dp  # half a lattice diagonal, sqrt(3)/2 dp, at the top
+    assert gap_beside < 1.01 * gap_far, (gap_beside / dp, gap_far / dp)
