@@ -164,6 +164,7 @@ class FlowMonitor(Monitor):
         self._check_leaks(sim)
 
     def _check_leaks(self, sim: Simulation) -> None:
+        self.check_wall_leaks(sim)
         for body, count in sim.fluid_inside_bodies().items():
             if count > self.fluid_inside_max[body]:
                 logging.getLogger("sphfsi").warning(

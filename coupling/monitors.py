@@ -7,6 +7,7 @@ what it saw into ``summary.json`` metrics (each with its unit in the key name) a
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from pathlib import Path
 
@@ -77,6 +78,9 @@ class Monitor:
                                           resume_time=resume_time)
 
     last_sample_time = -math.inf
+    #: the most fluid particles found inside the walls at an output time (since the start or
+    #: the last resume)
+    fluid_in_walls_max = 0
 
     def start(self, sim: Simulation) -> None:
         """Called once at t = 0 (not on resume), before the first sample."""
@@ -86,6 +90,18 @@ class Monitor:
 
     def snapshot(self, sim: Simulation) -> None:
         """Called at every output interval (the flow monitors write body-surface data)."""
+        self.check_wall_leaks(sim)
+
+    def check_wall_leaks(self, sim: Simulation) -> None:
+        """Warn in run.log when more fluid than before has got into the walls."""
+        count, deepest = sim.fluid_inside_walls()
+        if count > self.fluid_in_walls_max:
+            where = [round(float(x), 4) for x in sim.particles.position[deepest]]
+            logging.getLogger("sphfsi").warning(
+                "t = %.6g s: %d fluid particle(s) inside the walls (more than dp/2 beyond a "
+                "wall's inner face; the deepest at %s): the walls are too soft for this flow "
+                "there; raise fluid.c0_factor or refine fluid.dp", sim.time, count, where)
+            self.fluid_in_walls_max = count
 
     def sample(self, sim: Simulation) -> None:
         """Append one row to each series; a second call at the same time does nothing."""
@@ -112,6 +128,7 @@ class Monitor:
             "fluid_mass_kg": mass,
             "mass_change_rel": (mass - sim.initial_fluid_mass) / sim.initial_fluid_mass,
             "max_speed_m_s": sim.max_speed(),
+            "fluid_in_walls_max": self.fluid_in_walls_max,
         }
 
     def plot(self, plt) -> list[Path]:

@@ -132,6 +132,7 @@ def build_flow_simulation(cfg: CaseConfig, scheme: SchemeParameters) -> Simulati
     sim = Simulation(domain.particles, scheme, domain.lower, domain.upper,
                      open_boundaries=open_boundaries)
     sim.body_surfaces = domain.body_surfaces
+    sim.wall_faces = wall_faces(cfg)
     for body_id, ((_, body), particles) in enumerate(zip(cfg.bodies, bodies, strict=True)):
         if body.two_sided:
             sim.set_two_sided(body_id, particles.side_normal, particles.side_offset)
@@ -152,7 +153,26 @@ def build_simulation(cfg: CaseConfig) -> Simulation:
         obstacles=[np.array(b) for b in g.obstacles], gamma=cfg.fluid.gamma,
     )
     lower, upper = domain_box(cfg)
-    return Simulation(particles, scheme, lower, upper)
+    sim = Simulation(particles, scheme, lower, upper)
+    sim.wall_faces = wall_faces(cfg)
+    return sim
+
+
+def wall_faces(cfg: CaseConfig) -> list[tuple[int, float, int]]:
+    """The inner faces of the case's walls as (axis, coordinate, side): both ends of every
+    axis with walls, except the top of the vertical one unless a lid closes it (a tank case's
+    walls are those of a flow case with walls along every axis)."""
+    size = cfg.geometry.tank_size
+    axes = cfg.axes if cfg.is_flow else ("walls",) * cfg.dim
+    last = cfg.dim - 1
+    faces = []
+    for k, kind in enumerate(axes):
+        if kind != "walls":
+            continue
+        faces.append((k, 0.0, -1))
+        if k < last or cfg.boundaries.lid:
+            faces.append((k, float(size[k]), 1))
+    return faces
 
 
 def _snapshot_fields(sim: Simulation) -> dict[str, np.ndarray]:

@@ -306,6 +306,9 @@ class Simulation:
         self.initial_fluid_mass = float(np.sum(particles.mass[particles.kind == FLUID]))
         #: per body: surface particle identities, normals and areas (set by the builder)
         self.body_surfaces: list[dict[str, np.ndarray]] = []
+        #: the walls' inner faces as (axis, coordinate, side), side +1 where the wall lies
+        #: beyond the coordinate and −1 where it lies below it (set by the builder)
+        self.wall_faces: list[tuple[int, float, int]] = []
         self.open_boundaries = open_boundaries
         if open_boundaries is not None:
             open_boundaries.attach(self)
@@ -609,13 +612,24 @@ class Simulation:
                     f"{courant:.3g} (last dt = {self.last_dt:.3g} s, h/c0 = {s.h / s.c0:.3g} s; "
                     f"keep it below about 0.4) with time.cfl = {s.cfl:g} (stable up to about "
                     f"{MAX_STABLE_CFL:g}): lower time.cfl or time.dt")
+        leaks = []
         entered = self.fluid_inside_bodies()
         if entered:
             body, count = max(entered.items(), key=lambda item: item[1])
-            return (f"{count} fluid particle(s) got inside body {body} (more than dp/2 behind "
-                    "its surface particles), so its wall is too thin or too coarse for the "
-                    "flow: refine fluid.dp (at least 8 particles across a cylinder), add "
-                    "layers to the body, or lower the speed")
+            leaks.append(f"{count} fluid particle(s) got inside body {body} (more than dp/2 "
+                         "behind its surface particles), so its wall is too thin or too coarse "
+                         "for the flow: refine fluid.dp (at least 8 particles across a "
+                         "cylinder), add layers to the body, or lower the speed")
+        count, deepest = self.fluid_inside_walls()
+        if count:
+            where = [round(float(x), 6) for x in self.particles.position[deepest]]
+            leaks.append(f"{count} fluid particle(s) got into the walls (more than dp/2 beyond "
+                         f"a wall's inner face; the deepest, particle "
+                         f"{int(self.particles.ident[deepest])}, at {where}), so the walls are "
+                         "too soft for the flow there: raise fluid.c0 or fluid.c0_factor, or "
+                         "refine fluid.dp")
+        if leaks:
+            return "; and ".join(leaks)
         u_max = max(self.healthy_max_speed, s.reference_speed)
         if u_max > 0.1 * s.c0:
             return (f"c0 below 10·U_max (U_max = {u_max:.3g} m/s, the larger of the expected "
@@ -651,6 +665,20 @@ class Simulation:
             if count:
                 entered[body] = count
         return entered
+
+    def fluid_inside_walls(self) -> tuple[int, int]:
+        """How many fluid particles lie more than dp/2 beyond the inner face of a wall (the
+        criterion of :meth:`fluid_inside_bodies`), and the index of the deepest (−1 if none).
+        Only the faces in :attr:`wall_faces` count; a tank's box obstacles do not."""
+        p = self.particles
+        fluid = np.flatnonzero(p.kind == FLUID)
+        depth = np.zeros(fluid.size)
+        for axis, coordinate, side in self.wall_faces:
+            depth = np.maximum(depth, side * (p.position[fluid, axis] - coordinate))
+        beyond = depth > 0.5 * self.scheme.dp
+        if not beyond.any():
+            return 0, -1
+        return int(np.count_nonzero(beyond)), int(fluid[np.argmax(depth)])
 
     def _raise_unstable(self, index: int, what: str) -> None:
         p = self.particles

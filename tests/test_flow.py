@@ -333,3 +333,48 @@ def test_fluid_inside_a_body_is_named_as_the_likely_cause(tmp_path):
     monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
     monitor._check_leaks(sim)
     assert monitor.fluid_inside_max == [1]
+
+
+@pytest.mark.parametrize(("case", "faces"), [
+    ("current-re1e4-3d", [(2, 0.0, -1), (2, 0.3, 1)]),   # x open, y periodic, a lid
+    ("current-re1e5-3d", [(2, 0.0, -1)]),                 # a free surface: the floor only
+    ("hydrostatic-2d", [(0, 0.0, -1), (0, 1.0, 1), (1, 0.0, -1)]),  # a tank, open at the top
+])
+def test_the_wall_faces_of_a_case(case, faces):
+    from coupling.config import load_case
+    from coupling.runner import wall_faces
+
+    assert wall_faces(load_case(CASES / case)) == faces
+
+
+def test_fluid_inside_the_walls_is_named_as_the_likely_cause(tmp_path):
+    """Fluid that has got more than dp/2 beyond a wall's inner face is counted and named as the
+    likely cause. current-re5e4-3d's fluid sank into the bed beside the pier from t = 0.4 s,
+    ran along inside it and left the domain through its underside at t = 3.26 s, and the
+    guard then blamed c0. The monitor's output check counts it too
+    (``metrics.fluid_in_walls_max``)."""
+    from coupling.config import load_case
+    from coupling.monitors import make_monitor
+    from coupling.runner import build_simulation
+
+    cfg = load_case(CASES / "current-re1e4-3d",
+                    ["fluid.dp=0.025", "geometry.tank_size=[0.6,0.4,0.2]",
+                     "geometry.water_size=[0.6,0.4,0.2]", "bodies.pier.center=[0.3,0.2]"])
+    sim = build_simulation(cfg)
+    assert sim.fluid_inside_walls() == (0, -1)
+    assert "into the walls" not in sim.likely_cause()
+    p, dp = sim.particles, cfg.fluid.dp
+    fluid = np.flatnonzero(p.kind == FLUID)
+    low = fluid[np.argmin(p.position[fluid, 2])]
+    high = fluid[np.argmax(p.position[fluid, 2])]
+    p.position[low, 2] = -0.45 * dp             # into the bed, but not beyond dp/2
+    p.position[high, 2] = 0.2 + 0.6 * dp        # into the lid, beyond dp/2
+    assert sim.fluid_inside_walls() == (1, high)
+    p.position[low, 2] = -0.7 * dp
+    assert sim.fluid_inside_walls() == (2, low)
+    cause = sim.likely_cause()
+    assert "2 fluid particle(s) got into the walls" in cause
+    assert f"particle {int(p.ident[low])}" in cause
+    monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
+    monitor._check_leaks(sim)  # what the flow monitor's output-time check runs
+    assert monitor.fluid_in_walls_max == 2
