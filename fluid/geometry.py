@@ -15,6 +15,10 @@ from fluid.bodies import BodyParticles, inside_cylinder
 from fluid.equations import hydrostatic_density, tait_coefficient
 from fluid.particles import BODY, FLUID, INFLOW, OUTFLOW, WALL, Particles
 
+#: A wall lattice point within this many dp of a body particle is covered by the body and
+#: dropped: just over 1/2, so that a point exactly dp/2 from a body particle counts as covered.
+WALL_COVER = 0.51
+
 
 def lattice(lower: np.ndarray, upper: np.ndarray, dp: float) -> np.ndarray:
     """Points ``lower + dp/2 + k·dp`` that lie inside the box [lower, upper] (N, dim)."""
@@ -201,12 +205,8 @@ def build_flow_domain(
         fluid &= ~inside
         inflow &= ~inside
         outflow &= ~inside
-        # A body through the floor (or lid) replaces only the wall particles that its own
-        # particles cover. Cutting the wall lattice at the body's surface instead leaves vertical
-        # channels beside a round body, wider than the lattice's own, at the angles where the
-        # square lattice's nearest points fall inside the circle; fluid at the junction sank
-        # through them (current-re5e4-3d, t = 0.4-2 s).
-        outside_wall &= ~_near_particles(points, body.position, WALL_COVER * dp)
+        walls = np.flatnonzero(outside_wall)
+        outside_wall[walls[_wall_points_covered(points[walls], body, dp)]] = False
     groups = [(points[fluid], FLUID), (points[outside_wall], WALL), (points[inflow], INFLOW),
               (points[outflow], OUTFLOW)]
     positions = [g for g, _ in groups]
@@ -239,11 +239,6 @@ def build_flow_domain(
     return FlowDomain(particles, box_lower, box_upper, body_surfaces)
 
 
-#: A wall lattice point within this many dp of a body particle is covered by the body and
-#: dropped. Just over 1/2, so that a point exactly dp/2 from a body row counts as covered.
-WALL_COVER = 0.51
-
-
 def _inside_body(points: np.ndarray, body: BodyParticles, dp: float) -> np.ndarray:
     """Lattice points covered by a body: those nearer than dp/2 to the region its particles
     fill, i.e. inside its surface (which lies dp/2 outside the outermost particles).
@@ -255,11 +250,34 @@ def _inside_body(points: np.ndarray, body: BodyParticles, dp: float) -> np.ndarr
     if body.inside is not None:
         return np.asarray(body.inside(points, 0.0), dtype=bool) | _near_particles(
             points, body.position, 0.5 * dp)
-    surface = body.position[body.surface]
-    centre = body.position.mean(axis=0)
-    horizontal = 2 if body.position.shape[1] == 3 else body.position.shape[1]
-    radius = float(np.max(np.linalg.norm(surface[:, :horizontal] - centre[:horizontal], axis=1)))
-    return inside_cylinder(points, centre[:horizontal], radius + 0.5 * dp)
+    centre, radius = _outer_circle(body)
+    return inside_cylinder(points, centre, radius + 0.5 * dp)
+
+
+def _wall_points_covered(points: np.ndarray, body: BodyParticles, dp: float) -> np.ndarray:
+    """Wall lattice points that a body through a wall (a pier through the floor or a lid)
+    replaces: those within WALL_COVER·dp of one of its particles, and those inside its
+    outermost particles (its core, which holds no particles where a pier has fewer rings than
+    R/dp).
+
+    The fluid's rule, cutting the lattice at the body's surface (r < R), leaves vertical
+    channels in the wall beside a round body, wider than the lattice's own, at the angles where
+    the square lattice's nearest points fall just inside the circle: fluid sank into the bed
+    through them at current-re5e4-3d's pier (t = 0.4-2 s). A non-circular body (2D, clear of
+    the walls in every case) keeps the fluid's rule."""
+    if body.inside is not None:
+        return _inside_body(points, body, dp)
+    centre, radius = _outer_circle(body)
+    return inside_cylinder(points, centre, radius) | _near_particles(
+        points, body.position, WALL_COVER * dp)
+
+
+def _outer_circle(body: BodyParticles) -> tuple[np.ndarray, float]:
+    """Centre (x, y) and radius of the circle through a round body's outermost particles: the
+    disc (2D) or the vertical cylinder's cross-section (3D)."""
+    surface = body.position[body.surface, :2]
+    centre = body.position[:, :2].mean(axis=0)
+    return centre, float(np.max(np.linalg.norm(surface - centre, axis=1)))
 
 
 def _near_particles(points: np.ndarray, particles: np.ndarray, distance: float,
@@ -270,9 +288,17 @@ def _near_particles(points: np.ndarray, particles: np.ndarray, distance: float,
     lower = particles.min(axis=0) - distance
     upper = particles.max(axis=0) + distance
     candidates = np.flatnonzero(np.all((points > lower) & (points < upper), axis=1))
+    # Chunks of points sorted along the last axis span little of it, so each is compared only
+    # with the particles near its own box (a tall pier's levels far from a wall drop out).
+    candidates = candidates[np.argsort(points[candidates, -1], kind="stable")]
     limit = distance * distance
     for start in range(0, candidates.size, chunk):
         block = candidates[start:start + chunk]
-        d2 = np.sum((points[block, None, :] - particles[None, :, :]) ** 2, axis=2)
+        box = points[block]
+        near = particles[np.all((particles > box.min(axis=0) - distance)
+                                & (particles < box.max(axis=0) + distance), axis=1)]
+        if near.shape[0] == 0:
+            continue
+        d2 = np.sum((box[:, None, :] - near[None, :, :]) ** 2, axis=2)
         mask[block] = np.min(d2, axis=1) < limit
     return mask

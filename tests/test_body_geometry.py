@@ -22,7 +22,7 @@ from fluid.bodies import (
     vertical_cylinder_3d,
 )
 from fluid.geometry import build_flow_domain
-from fluid.particles import BODY, FLUID
+from fluid.particles import BODY, FLUID, WALL
 
 CENTER = np.array([1.3, -0.4])
 R, DP, LAYERS = 0.5, 0.02, 4
@@ -380,50 +380,48 @@ def test_a_3d_pier_reaches_the_headroom_or_through_the_lid(lid):
         assert not np.any(near_axis & (walls[:, 2] > height))  # the pier replaced the lid there
 
 
-def _largest_gap(points: np.ndarray, boundary: np.ndarray) -> float:
-    """The largest distance from any of the points to its nearest boundary particle."""
-    gap = 0.0
-    for start in range(0, len(points), 2048):
-        block = points[start:start + 2048]
-        d2 = np.sum((block[:, None, :] - boundary[None, :, :]) ** 2, axis=2)
-        gap = max(gap, float(np.sqrt(d2.min(axis=1).max())))
-    return gap
 
-
-def _bed_ring(center, r_lo: float, r_hi: float, depth: float, step: float) -> np.ndarray:
+def _bed_ring(center, r_lo: float, r_hi: float, z_lo: float, z_hi: float,
+              step: float) -> np.ndarray:
     """Grid points (cylindrical, spaced about ``step``) of the ring r_lo ≤ r ≤ r_hi about the
-    vertical axis through ``center``, in the bed's top layer(s), −depth ≤ z ≤ 0."""
+    vertical axis through ``center``, at z_lo ≤ z ≤ z_hi."""
     r = np.arange(r_lo, r_hi + 1e-12, step)
-    z = np.arange(-depth, 1e-12, step)
+    z = np.arange(z_lo, z_hi + 1e-12, step)
     theta = np.arange(0.0, 2.0 * np.pi, step / r_hi)
     rr, tt, zz = np.meshgrid(r, theta, z, indexing="ij")
     return np.stack([center[0] + rr * np.cos(tt), center[1] + rr * np.sin(tt), zz],
                     axis=-1).reshape(-1, 3)
 
 
-def test_the_bed_has_no_wider_gap_beside_a_pier_than_elsewhere():
-    """Where a pier stands on the bed, the bed's wall lattice loses only the points that the
-    pier's particles cover. Cutting it at the pier's surface (r < R) left eight vertical
-    channels through the bed beside a D/6 pier, at the angles where the square lattice's nearest
-    points fall just inside the circle: the largest empty ball in the top layer there had a
-    radius of 0.959 dp, against sqrt(3)/2 = 0.866 dp in the flat bed, and fluid sank into the
-    bed beside the pier (current-re5e4-3d). Measured now: 0.866 dp beside it too."""
-    cfg = load_case(Path(__file__).resolve().parents[1] / "cases" / "current-re5e4-3d",
-                    ["geometry.tank_size=[0.8,0.8,0.4]", "geometry.water_size=[0.8,0.8,0.3]"])
+@pytest.mark.parametrize("case", ["current-re5e4-3d", "current-re1e4-3d"])
+def test_a_wall_has_no_wider_gap_beside_a_pier_than_elsewhere(case):
+    """Where a pier stands on the bed (or meets a lid), the wall's lattice loses only the
+    points that the pier's particles cover and those inside its outermost ring. Cutting it at
+    the pier's surface (r < R) left eight vertical channels through the bed beside a D/6 pier,
+    at the angles where the square lattice's nearest points fall just inside the circle: the
+    largest empty ball in the bed's top layer there had a radius of 0.959 dp, against sqrt(3)/2
+    = 0.866 dp in the flat bed, and fluid sank into the bed beside the pier
+    (current-re5e4-3d). Measured now: 0.866 dp beside it too, at the bed and at the lid."""
+    from scipy.spatial import cKDTree
+
+    cfg = load_case(Path(__file__).resolve().parents[1] / "cases" / case,
+                    ["geometry.tank_size=[0.8,0.8,0.3]", "geometry.water_size=[0.8,0.8,0.3]"])
     dp, center, radius = cfg.fluid.dp, np.array([0.4, 0.4]), 0.05
     bodies = body_particle_sets(cfg)
     domain = build_flow_domain(
         np.array(cfg.geometry.tank_size), cfg.water_level, dp, cfg.fluid.rho0, 17.0,
-        cfg.fluid.gravity, cfg.wall_layers, cfg.axes, False, cfg.buffer_layers * dp, bodies,
-        headroom=0.2)
+        cfg.fluid.gravity, cfg.wall_layers, cfg.axes, cfg.boundaries.lid,
+        cfg.buffer_layers * dp, bodies, headroom=0.1)
     p = domain.particles
-    boundary = p.position[(p.kind != FLUID) & (p.position[:, 2] < 2 * dp)]
-    step = 0.1 * dp
-    beside = _bed_ring(center, radius - dp, radius + 2 * dp, dp, step)
-    far = _bed_ring(center, 4 * radius, 4 * radius + 3 * dp, dp, step)
-    near_boundary = boundary[np.hypot(*(boundary[:, :2] - center).T) < radius + 4 * dp]
-    far_boundary = boundary[np.abs(np.hypot(*(boundary[:, :2] - center).T)
-                                   - 4 * radius - 1.5 * dp) < 4 * dp]
-    gap_beside, gap_far = _largest_gap(beside, near_boundary), _largest_gap(far, far_boundary)
-    assert 0.85 * dp < gap_far < 0.87 * dp  # half a lattice diagonal, sqrt(3)/2 dp, at the top
-    assert gap_beside < 1.01 * gap_far, (gap_beside / dp, gap_far / dp)
+    tree = cKDTree(p.position[p.kind != FLUID])
+    step = 0.05 * dp
+    faces = [(-dp, 0.0)] + ([(0.3, 0.3 + dp)] if cfg.boundaries.lid else [])
+    for z_lo, z_hi in faces:
+        beside = tree.query(_bed_ring(center, radius - dp, radius + 2 * dp, z_lo, z_hi, step))[0]
+        far = tree.query(_bed_ring(center, 4 * radius, 4 * radius + 3 * dp, z_lo, z_hi, step))[0]
+        assert far.max() == pytest.approx(0.5 * np.sqrt(3.0) * dp, rel=0.01)
+        assert beside.max() < 1.01 * far.max(), (beside.max() / dp, far.max() / dp)
+    walls = p.position[p.kind == WALL]
+    assert np.all(cKDTree(bodies[0].position).query(walls)[0] > 0.51 * dp)
+    outer_ring = radius - 0.5 * dp
+    assert not np.any(np.hypot(*(walls[:, :2] - center).T) < outer_ring)  # no wall in the core
