@@ -22,7 +22,7 @@ from fluid.bodies import (
     vertical_cylinder_3d,
 )
 from fluid.geometry import build_flow_domain
-from fluid.particles import BODY, FLUID
+from fluid.particles import BODY, FLUID, WALL
 
 CENTER = np.array([1.3, -0.4])
 R, DP, LAYERS = 0.5, 0.02, 4
@@ -378,3 +378,50 @@ def test_a_3d_pier_reaches_the_headroom_or_through_the_lid(lid):
         walls = p.position[p.kind != BODY]
         near_axis = np.hypot(walls[:, 0] - 0.4, walls[:, 1] - 0.4) < 0.5 * 0.1 - 0.5 * dp
         assert not np.any(near_axis & (walls[:, 2] > height))  # the pier replaced the lid there
+
+
+
+def _bed_ring(center, r_lo: float, r_hi: float, z_lo: float, z_hi: float,
+              step: float) -> np.ndarray:
+    """Grid points (cylindrical, spaced about ``step``) of the ring r_lo ≤ r ≤ r_hi about the
+    vertical axis through ``center``, at z_lo ≤ z ≤ z_hi."""
+    r = np.arange(r_lo, r_hi + 1e-12, step)
+    z = np.arange(z_lo, z_hi + 1e-12, step)
+    theta = np.arange(0.0, 2.0 * np.pi, step / r_hi)
+    rr, tt, zz = np.meshgrid(r, theta, z, indexing="ij")
+    return np.stack([center[0] + rr * np.cos(tt), center[1] + rr * np.sin(tt), zz],
+                    axis=-1).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("case", ["current-re5e4-3d", "current-re1e4-3d"])
+def test_a_wall_has_no_wider_gap_beside_a_pier_than_elsewhere(case):
+    """Where a pier stands on the bed (or meets a lid), the wall's lattice loses only the
+    points that the pier's particles cover and those inside its outermost ring. Cutting it at
+    the pier's surface (r < R) left eight vertical channels through the bed beside a D/6 pier,
+    at the angles where the square lattice's nearest points fall just inside the circle: the
+    largest empty ball in the bed's top layer there had a radius of 0.959 dp, against sqrt(3)/2
+    = 0.866 dp in the flat bed, and fluid sank into the bed beside the pier
+    (current-re5e4-3d). Measured now: 0.866 dp beside it too, at the bed and at the lid."""
+    from scipy.spatial import cKDTree
+
+    cfg = load_case(Path(__file__).resolve().parents[1] / "cases" / case,
+                    ["geometry.tank_size=[0.8,0.8,0.3]", "geometry.water_size=[0.8,0.8,0.3]"])
+    dp, center, radius = cfg.fluid.dp, np.array([0.4, 0.4]), 0.05
+    bodies = body_particle_sets(cfg)
+    domain = build_flow_domain(
+        np.array(cfg.geometry.tank_size), cfg.water_level, dp, cfg.fluid.rho0, 17.0,
+        cfg.fluid.gravity, cfg.wall_layers, cfg.axes, cfg.boundaries.lid,
+        cfg.buffer_layers * dp, bodies, headroom=0.1)
+    p = domain.particles
+    tree = cKDTree(p.position[p.kind != FLUID])
+    step = 0.05 * dp
+    faces = [(-dp, 0.0)] + ([(0.3, 0.3 + dp)] if cfg.boundaries.lid else [])
+    for z_lo, z_hi in faces:
+        beside = tree.query(_bed_ring(center, radius - dp, radius + 2 * dp, z_lo, z_hi, step))[0]
+        far = tree.query(_bed_ring(center, 4 * radius, 4 * radius + 3 * dp, z_lo, z_hi, step))[0]
+        assert far.max() == pytest.approx(0.5 * np.sqrt(3.0) * dp, rel=0.01)
+        assert beside.max() < 1.01 * far.max(), (beside.max() / dp, far.max() / dp)
+    walls = p.position[p.kind == WALL]
+    assert np.all(cKDTree(bodies[0].position).query(walls)[0] > 0.51 * dp)
+    outer_ring = radius - 0.5 * dp
+    assert not np.any(np.hypot(*(walls[:, :2] - center).T) < outer_ring)  # no wall in the core
