@@ -394,9 +394,10 @@ def test_current_3d_coarse(tmp_path):
 def test_current_3d_coarse_under_a_lid(tmp_path):
     """current-re1e4-3d's rigid lid at D/4 for 3 D/U: bounded, a drag of the right order, no
     vertical force (gravity is off and the pier runs from the floor's wall layers into the
-    lid's, so no face of it looks up or down; measured |Fz|/Fx 6e-6 over 1.5-3 s with the
+    lid's, so no face of it looks up or down; measured |Fz|/Fx 5.6e-6 over 1.5-3 s with the
     case's c0 = 20 U), and a flow mirror-symmetric about mid-depth (a uniform inflow between a
-    free-slip bed and lid), so the moment about the bed is Fx d/2 (measured 0.99998 of it). A
+    free-slip bed and lid), so the moment about the bed is Fx d/2 (measured 1.00001 of it; 6e-6
+    and 0.99998 before the bed and lid kept the wall particles beside the pier). A
     pier that stopped short of the lid, or a lid that was missing, would break that symmetry."""
     depth = 0.2
     out = tmp_path / "lid"
