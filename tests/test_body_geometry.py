@@ -425,3 +425,19 @@ def test_a_wall_has_no_wider_gap_beside_a_pier_than_elsewhere(case):
     assert np.all(cKDTree(bodies[0].position).query(walls)[0] > 0.51 * dp)
     outer_ring = radius - 0.5 * dp
     assert not np.any(np.hypot(*(walls[:, :2] - center).T) < outer_ring)  # no wall in the core
+
+
+def test_near_particles_matches_brute_force():
+    """The chunked search (each chunk compared only with the particles near its box) finds
+    exactly the points that a comparison with every particle finds."""
+    from fluid.geometry import _near_particles
+
+    rng = np.random.default_rng(7)
+    points = rng.uniform(0.0, 1.0, (3000, 3))
+    particles = rng.uniform(0.2, 0.6, (700, 3))
+    distance = 0.03
+    d2 = np.sum((points[:, None, :] - particles[None, :, :]) ** 2, axis=2)
+    expected = d2.min(axis=1) < distance**2
+    assert 0 < expected.sum() < len(points)
+    np.testing.assert_array_equal(_near_particles(points, particles, distance, chunk=64),
+                                  expected)
