@@ -463,18 +463,12 @@ def test_current_production(case):
 @pytest.mark.validate
 @pytest.mark.parametrize("case", [
     "current-re214-3d", "current-re1e4-3d",
-    pytest.param("current-re5e4-3d", marks=pytest.mark.xfail(strict=True, reason=(
-        "Measured (clean 865e9e0, 4010 s, 84,933 particles): the run stops at t = 3.26 s of "
-        "4 s (step 17,379), when a particle leaves the domain through the bed inside the "
-        "outflow buffer (x = 1.237 m, past the outlet at 1.2 m) at 3.55 m/s, 7 U; at t = 2.0 s "
-        "the guard had already found one fluid particle inside the pier. Target: a completed "
-        "run with 0.3 < Cd < 5. The guard's 'c0 below 10 U_max' is its generic advice (c0 is "
-        "17.2 m/s, 34 U). Suspected cause: the corner of the outflow buffer and the bed, where "
-        "the free surface, the bed's wall layers and the buffer meet at D/6, and the pier's "
-        "junction with the bed (docs/runs/current-re5e4-3d/run.log)."))),
+    "current-re5e4-3d",
     "current-re1e5-3d"])
 def test_current_3d_production(case):
-    """The load's order on the coarse 3D pier."""
+    """The load's order on the coarse 3D pier. current-re5e4-3d failed at t = 3.26 s of 4 s
+    (865e9e0) after fluid sank into the bed beside the pier through the channels that the bed's
+    cut at the pier's surface left; with them closed (d4582aa) it completes: Cd 1.088."""
     s = run_case(case, VALIDATION_OUT / case)
     assert 0.3 < body(s, "pier")["cd_mean"] < 5.0
 
@@ -493,7 +487,7 @@ def test_current_3d_production(case):
         "symmetry. Fz fluctuates with a std of 0.010 N (8 % of Fx) in the 3D wake, and its "
         "2 s means range from -1.9e-2 to +3.0e-3 of Fx, so a 10 D/U window cannot resolve a "
         "mean below a few 1e-3 of Fx. The bound was set from the symmetry before this run; the "
-        "coarse run of make test (2 D/U, a laminar-like wake) gives 6e-6."))),
+        "coarse run of make test (2 D/U, a laminar-like wake) gives 5.6e-6."))),
 ])
 def test_current_3d_lid_symmetry(case):
     """Under the rigid lid, the checks of test_current_3d_coarse_under_a_lid on the production
