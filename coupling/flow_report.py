@@ -27,17 +27,19 @@ FIRST_SCHEME_RUNS = {"cylinder-re100": "cylinder-re100-d-over-dp-20-verlet-cubic
 #: runs of a case shown under it with its scheme: at another D/dp (Re 100 has its own table),
 #: or continued past the case's end
 CASE_VARIANT_RUNS = {"cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder-re200-9s",
-                                       "cylinder-re200-blockage-10")}
-#: the Re 200 runs that differ only in the domain's width across the flow, the case's first
-BLOCKAGE_RUNS = ("cylinder-re200", "cylinder-re200-blockage-10")
-#: How closely the corrected coefficients of the Re 200 runs at 5 % and 10 % blockage must
-#: agree: a quarter of the change the correction predicts between them (about 2.3 % in St, 5 %
-#: in Cd and Cl), set before the 10 % run was measured (tests/test_validation_flow.py)
+                                       "cylinder-re200-blockage-10", "cylinder-re200-width-25")}
+#: the Re 200 runs that differ only in the domain's width across the flow (20 D, 10 D, 25 D);
+#: each is compared with the narrowest one, 10 D, whose shift from the others is largest
+BLOCKAGE_RUNS = ("cylinder-re200", "cylinder-re200-blockage-10", "cylinder-re200-width-25")
+#: How closely the corrected coefficients of two Re 200 widths must agree: a quarter of the
+#: change the correction predicts between 5 % and 10 % blockage (about 2.3 % in St, 5 % in Cd
+#: and Cl), set before the 10 % run was measured (tests/test_validation_flow.py)
 BLOCKAGE_AGREEMENT = {"cd_mean": 0.01, "cl_amplitude": 0.01, "strouhal": 0.005}
 #: every run of the blockage table, with the case whose bands it is held to
 BLOCKAGE_TABLE = (("cylinder-re20", "cylinder-re20"), ("cylinder-re100", "cylinder-re100"),
                   ("cylinder-re200", "cylinder-re200"), ("cylinder-re200-9s", "cylinder-re200"),
-                  ("cylinder-re200-blockage-10", "cylinder-re200"))
+                  ("cylinder-re200-blockage-10", "cylinder-re200"),
+                  ("cylinder-re200-width-25", "cylinder-re200"))
 RE100_REFERENCE = {"cd_mean": 1.355, "strouhal": 0.1675}  # band centres
 #: the nearest published band for Re >= 1e4: subcritical, 3D turbulent wake
 SUBCRITICAL_CD = (1.0, 1.2)
@@ -194,18 +196,19 @@ def blockage_section(lines: list[str], load, rev) -> None:
     keys = ("cd_mean", "cl_amplitude", "strouhal")
     lines += ["### Blockage", "",
               "The references are for an unbounded stream; the cases are periodic across the "
-              "flow, 20 D wide (β = D/H = 5 %), and `cylinder-re200-blockage-10` is the Re 200 "
-              "case 10 D wide (10 %). Corrected (`metrics.bodies.<body>.blockage_corrected`, "
+              "flow, 20 D wide (β = D/H = 5 %); `cylinder-re200-blockage-10` is the Re 200 "
+              "case 10 D wide (10 %) and `cylinder-re200-width-25` 25 D wide (4 %). Corrected "
+              "(`metrics.bodies.<body>.blockage_corrected`, "
               "`coupling.force_analysis.blockage_corrected`): U_c = U (1 + ε), ε = (π²/12) β² + "
               "Cd β/4 (solid and wake blockage from potential-flow images); St scales with U/U_c, "
               "Cl with (U/U_c)², and Cd with (U/U_c)² after the wake images' push (π²/12) β² Cd "
-              "is taken off. Where the correction holds, the two Re 200 widths agree once "
-              "corrected: the row after them gives the corrected 10 % run over the corrected 5 "
-              "% one, against the targets (tests/test_validation_flow.py). Only St's holds, so "
+              "is taken off. Where the correction holds, the Re 200 widths agree once "
+              "corrected: the rows after them give the corrected 10 % run over each wider one, "
+              "against the targets (tests/test_validation_flow.py). Only St's holds, so "
               "only the corrected St is compared with its band (and stored in summary.json); "
               "the corrected Cd and Cl are shown for the record. Re 20 is steady: its Cl and St "
               "are not shown. The last "
-              "row is a line through the two Re 200 widths' measured values, read at β = 0: no "
+              "row is a line through the Re 200 widths' measured values, read at β = 0: no "
               "correction model, but it neglects every term beyond the first in β.",
               "",
               "| run | β | ε | window (s) | mean Cd | corrected | Cl amplitude | corrected | St | "
@@ -232,9 +235,10 @@ def blockage_section(lines: list[str], load, rev) -> None:
                      f"{b['analysis_window_s']} | {' | '.join(cells)} | {rev(s)} |")
         if name in BLOCKAGE_RUNS:
             measured[name] = (c["blockage"], {k: _finite(b.get(k)) for k in keys}, c)
-    if len(measured) == 2:
-        (beta_w, wide, c_w), (beta_n, narrow, c_n) = sorted(measured.values(), key=lambda m: m[0])
-        if beta_n > beta_w:
+    if len(measured) >= 2:
+        by_width = sorted(measured.values(), key=lambda m: m[0])
+        beta_n, narrow, c_n = by_width[-1]
+        for beta_w, wide, c_w in by_width[:-1]:
             cells = []
             for k in keys:
                 change = c_n[k] / c_w[k] - 1.0
@@ -243,11 +247,12 @@ def blockage_section(lines: list[str], load, rev) -> None:
                              f" | {mark}: ±{BLOCKAGE_AGREEMENT[k] * 100:g} %")
             lines.append(f"| Re 200, corrected {beta_n:.0%} over {beta_w:.0%} | – | – | – | "
                          f"{' | '.join(cells)} | – |")
-            cells = " | ".join(
-                f"{_num(wide[k] - (narrow[k] - wide[k]) * beta_w / (beta_n - beta_w), '.4f')} | –"
-                for k in keys)
-            lines.append(f"| Re 200, a line through both widths, at β = 0 | 0 | – | – | {cells} "
-                         f"| – |")
+        betas = np.array([m[0] for m in by_width])
+        cells = " | ".join(
+            f"{_num(float(np.polyfit(betas, [m[1][k] for m in by_width], 1)[1]), '.4f')} | –"
+            for k in keys)
+        lines.append(f"| Re 200, a line through the {len(by_width)} widths (least squares), at "
+                     f"β = 0 | 0 | – | – | {cells} | – |")
     lines.append("")
 
 

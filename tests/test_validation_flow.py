@@ -254,6 +254,14 @@ def test_cylinder_re100_production():
                     RE100)
 
 
+#: the Re 200 case 10 D across instead of 20 D (blockage 10 % instead of 5 %), and 25 D across
+#: (4 %), the cylinder on the domain's centre line as in the case
+NARROW_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,1.0]", "geometry.water_size=[2.4,1.0]",
+                "bodies.cylinder.center=[0.8,0.5]")
+WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size=[2.4,2.5]",
+              "bodies.cylinder.center=[0.8,1.25]")
+
+
 @pytest.mark.validate
 @pytest.mark.parametrize("run, sets", [
     pytest.param("cylinder-re200", (NO_SNAPSHOTS,), marks=pytest.mark.xfail(strict=True, reason=(
@@ -283,6 +291,10 @@ def test_cylinder_re100_production():
         "2.2 standard errors of the crossing estimate beyond the band's edge, where the 3.5-6 "
         "s window gave 0.2005. Cause: the 5 % blockage, measured with the case at 10 D across "
         "(see the case's row); corrected for it, this run's St is 0.1974."))),
+    # The case 25 D across (blockage 4 %), the same D/20, scheme and window. Held to the bands
+    # uncorrected. Predicted before it ran (7a45f3f): St 0.1996 from the line through the 20 D
+    # and 10 D runs, 0.1997 from the 20 D run's corrected St; Cd about 1.293, Cl about 0.579.
+    pytest.param("cylinder-re200-width-25", WIDE_RE200, id="cylinder-re200-width-25"),
     # The case's run at D/15 until it moved to D/20, kept for the convergence in D/dp.
     pytest.param("cylinder-re200-d-over-dp-15", ("fluid.dp=0.006666666666666667", NO_SNAPSHOTS),
                  marks=pytest.mark.xfail(strict=True, reason=(
@@ -308,12 +320,6 @@ def test_cylinder_re200_production(run, sets):
     """The case's run (D/20), that run continued to 9 s, the case at D/15, and the same case
     with the first scheme (cubic spline, D/20)."""
     _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / run, *sets), RE200)
-
-
-#: the Re 200 case 10 D across instead of 20 D (blockage 10 % instead of 5 %), the cylinder on
-#: the domain's centre line as in the case
-NARROW_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,1.0]", "geometry.water_size=[2.4,1.0]",
-                "bodies.cylinder.center=[0.8,0.5]")
 
 
 @pytest.mark.validate
@@ -356,6 +362,23 @@ def test_cylinder_re200_blockage_correction_accounts_for_the_width(key):
     c_wide, c_narrow = corrected_coefficients(wide), corrected_coefficients(narrow)
     assert c_narrow["blockage"] == pytest.approx(2 * c_wide["blockage"])
     assert c_narrow[key] == pytest.approx(c_wide[key], rel=BLOCKAGE_AGREEMENT[key])
+
+
+@pytest.mark.validate
+def test_cylinder_re200_corrected_strouhal_at_a_third_width():
+    """The St correction, confirmed by two widths above, checked at a third: the case 25 D
+    across (β = 4 %) against 10 D (10 %), corrected, must agree within the same 0.5 %
+    (BLOCKAGE_AGREEMENT), where the correction predicts about 2.8 % between them uncorrected.
+    Set before the 25 D run was measured (7a45f3f). Only St: the Cd and Cl corrections already
+    failed the two-width test."""
+    wide = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-width-25", *WIDE_RE200)
+    narrow = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-blockage-10",
+                      *NARROW_RE200)
+    assert body(narrow)["analysis_window_s"] == body(wide)["analysis_window_s"]
+    c_wide, c_narrow = corrected_coefficients(wide), corrected_coefficients(narrow)
+    assert c_wide["blockage"] == pytest.approx(0.04)
+    assert c_narrow["strouhal"] == pytest.approx(
+        c_wide["strouhal"], rel=BLOCKAGE_AGREEMENT["strouhal"])
 
 
 @pytest.mark.validate
