@@ -134,8 +134,8 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
 
 def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> None:
     lines += ["## 2D cylinder in a uniform current", "",
-              "Domain 20 D wide and periodic across the flow (blockage 5 %, not corrected in "
-              "this table; the Re 200 blockage table below measures and corrects it); "
+              "Domain periodic across the flow; β = D/H is the blockage of its width H (not "
+              "corrected in this table; the blockage table below measures and corrects it); "
               "published bands from ../shared/references (Re 20: Cd 2.00–2.22; Re 100: Cd "
               "1.33–1.38, Cl amplitude 0.25–0.34, St 0.160–0.175; Re 200: Cd 1.17–1.40, Cl "
               "amplitude 0.50–0.75, St 0.19–0.20).", "",
@@ -147,9 +147,9 @@ def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> N
               "mean crossings over the same window: St from the mean period ± its standard "
               "error (from the cycle-to-cycle spread of the periods) and, in brackets, the "
               "number of whole cycles it rests on.", "",
-              "| run | D/dp | scheme | integrator | mean Cd | Cl amplitude | Cl rms | St | "
+              "| run | D/dp | β | scheme | integrator | mean Cd | Cl amplitude | Cl rms | St | "
               "St from crossings | window (s) | wall time | commit |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for case in ("cylinder-re20", "cylinder-re100", "cylinder-re200"):
         for run in (case, *CASE_VARIANT_RUNS.get(case, ()),
                     FIRST_SCHEME_RUNS.get(case, f"{case}-cubic")):
@@ -170,6 +170,13 @@ def summary_blockage(summary: dict) -> float:
         return cross_flow_blockage(config_from_table(summary["config"]))
     except ValueError as exc:
         raise ValueError(f"{summary['case']}: {exc}") from None
+
+
+def _blockage_cell(summary: dict) -> str:
+    try:
+        return f"{summary_blockage(summary):.0%}"
+    except ValueError:
+        return "–"
 
 
 def _finite(value) -> float:
@@ -281,7 +288,8 @@ def _cylinder_row(lines: list[str], run: str, s: dict, band: dict, rev, runs: Pa
     amp = (_band_mark(b["cl_amplitude"], band["cl_amplitude"]) if "cl_amplitude" in band
            else _num(b["cl_amplitude"]))
     lines.append(
-        f"| {run} | {dp_per_d(s):.0f} | {scheme_label(s)} | {s['config']['time']['integrator']} | "
+        f"| {run} | {dp_per_d(s):.0f} | {_blockage_cell(s)} | {scheme_label(s)} | "
+        f"{s['config']['time']['integrator']} | "
         f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {amp} | {_num(b['cl_rms'])} | "
         f"{st} | {crossing_cell(s, runs / run) if 'strouhal' in band else 'steady'} | "
         f"{b['analysis_window_s']} | "
