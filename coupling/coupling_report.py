@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling.flow_report import dp_per_d, scheme_label
+from coupling.force_analysis import window_mean_uncertainty
 
 VIV_REDUCED_VELOCITIES = (3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
 VIV_LOCKIN_BAND = (0.4, 0.65)  # peak A/D, Prasanth & Mittal 2008 (laminar 2D, m* = 10)
@@ -332,11 +333,16 @@ def fsi_section(lines, load, missing, rev, runs: Path) -> None:
               "of their CFD1 test, for which Turek & Hron give a lift of 1.119 N/m (not in "
               "../shared/references): the bar's small deflection lowers the lift by a third, "
               "which is why FSI1 needs the two-way coupling. The last column shows how steady the "
-              "tip is: its mean uy over the three 3 s windows before the analysis window's end.",
+              "tip is: its mean uy over the three 3 s windows before the analysis window's end. "
+              "The column before it is the standard error of the window's mean uy, from the "
+              "tip's own correlation time (`coupling.force_analysis.window_mean_uncertainty`), "
+              "with the number of independent samples it rests on; below about 10 it is a lower "
+              "bound.",
               "",
               "| run | mode | D/dp | scheme | tip uy (mm) | tip ux (mm) | drag (N/m) | "
-              "lift (N/m) | wall time | commit | tip uy over 3 s windows (mm) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "lift (N/m) | wall time | commit | tip uy standard error (mm) | "
+              "tip uy over 3 s windows (mm) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     ref = FSI1_REFERENCE
 
     def cell(value, key, scale=1.0):
@@ -351,7 +357,7 @@ def fsi_section(lines, load, missing, rev, runs: Path) -> None:
                      f"{cell(v['uy'], 'uy', 1e3)} | "
                      f"{cell(v['ux'], 'ux', 1e3)} | {cell(v['drag'], 'drag')} | "
                      f"{cell(v['lift'], 'lift')} | {s['wall_time_s']:.0f} s | {rev(s)} | "
-                     f"{_uy_windows(runs / name, s)} |")
+                     f"{_uy_standard_error(runs / name, s)} | {_uy_windows(runs / name, s)} |")
         bar_rows.append(f"| {name} | {mode} | {_bar_load_cells(runs / name, s)} |")
     lines += ["", "The bar's own load over the same 3 s windows, from its base reaction: the lift "
               "on the bar alone, its bending moment about the root, and the lift's centre (Mz / "
@@ -378,6 +384,21 @@ def last_three_windows(summary: dict) -> list[tuple[float, float]]:
     end = summary["metrics"]["bodies"]["flag"]["analysis_window_s"][1]
     windows = [(end - 9.0 + 3.0 * k, end - 6.0 + 3.0 * k) for k in range(3)]
     return [(t0, t1) for t0, t1 in windows if t0 >= 0.0]
+
+
+def tip_uy_uncertainty(run: Path, summary: dict) -> dict[str, float]:
+    """:func:`coupling.force_analysis.window_mean_uncertainty` of the tip's uy (m) over the
+    run's analysis window, from structure_top_displacement.csv."""
+    data = np.genfromtxt(run / "structure_top_displacement.csv", delimiter=",", names=True)
+    window = summary["metrics"]["bodies"]["flag"]["analysis_window_s"]
+    return window_mean_uncertainty(data["t"], data["uy"], window)
+
+
+def _uy_standard_error(run: Path, summary: dict) -> str:
+    u = tip_uy_uncertainty(run, summary)
+    share = 100 * u["standard_error"] / FSI1_REFERENCE["uy"]
+    return (f"{u['standard_error'] * 1e3:.3f} ({share:.1f} % of the reference; "
+            f"{u['independent_samples']:.1f} samples)")
 
 
 def _uy_windows(run: Path, summary: dict) -> str:

@@ -263,6 +263,55 @@ def _filtered_crossing_strouhal(t_f: np.ndarray, cl_f: np.ndarray, diameter: flo
             "shedding_cycles": n}
 
 
+def window_mean_uncertainty(t: ArrayLike, signal: ArrayLike,
+                            window: Sequence[float] | None = None) -> dict[str, float]:
+    """A window mean of a correlated series and its standard error.
+
+    Successive samples of a force or a displacement are not independent, so s/√N understates
+    how far a window mean would move in another window. With the sample autocorrelation ρ_k
+    of the (evenly sampled) window, the integrated correlation time (Sokal 1997, "Monte Carlo
+    methods in statistical mechanics", eq. 2.20 and 2.21)
+
+        τ_int = Δt (½ + Σ_{k=1}^{K} ρ_k)
+
+    gives var(mean) = 2 τ_int s² / T over a window of length T = N Δt. The sum stops at K,
+    the last lag before ρ first falls to zero or below (the initial positive sequence), where
+    the estimate of ρ_k turns to noise. Returned:
+
+    * ``mean`` and ``standard_error`` (s √(2 τ_int / T));
+    * ``correlation_time_s`` (τ_int) and ``independent_samples`` (T / (2 τ_int)).
+
+    The estimate comes from the window alone, so it is biased low when the window holds few
+    correlation times: over 400 AR(1) windows of 2000 samples, the window means fell a spread
+    of 1.0 standard errors from zero with about 220 independent samples, 1.4 with 10 and 1.85
+    with 5. Below about 10 ``independent_samples``, read it as a lower bound. Raises
+    ValueError for an unevenly sampled window (spacing varying by more than 1 %), since ρ_k is
+    taken over lags k Δt.
+    """
+    t_w, y, _t0, _t1 = _windowed(t, signal, window)
+    steps = np.diff(t_w)
+    dt = float(np.mean(steps))
+    if not dt > 0.0 or float(np.max(np.abs(steps - dt))) > 0.01 * dt:
+        raise ValueError("window_mean_uncertainty needs evenly sampled times (spacing within "
+                         f"1 %), got spacings from {np.min(steps):.3g} to {np.max(steps):.3g} s")
+    n = y.size
+    deviation = y - y.mean()
+    variance = float(np.dot(deviation, deviation)) / n
+    mean = float(y.mean())
+    if variance == 0.0:
+        return {"mean": mean, "standard_error": 0.0, "correlation_time_s": 0.5 * dt,
+                "independent_samples": float(n)}
+    padded = np.fft.rfft(deviation, 2 * n)  # zero-padded: the linear, not circular, correlation
+    rho = np.fft.irfft(padded * np.conj(padded))[:n] / (n * variance)
+    nonpositive = np.flatnonzero(rho[1:] <= 0.0)
+    last = int(nonpositive[0]) if nonpositive.size else n - 1
+    tau = dt * (0.5 + float(np.sum(rho[1:last + 1])))
+    span = n * dt
+    sample_std = math.sqrt(variance * n / (n - 1))
+    return {"mean": mean, "standard_error": sample_std * math.sqrt(2.0 * tau / span),
+            "correlation_time_s": tau, "independent_samples": span / (2.0 * tau)}
+
+
 def body_metrics(t: ArrayLike, fx: ArrayLike, fy: ArrayLike, rho: float, speed: float,
                  area: float, diameter: float,
                  window: Sequence[float] | None = None) -> dict[str, float | int | list[float]]:

@@ -23,6 +23,7 @@ from coupling.force_analysis import (
     strouhal_number,
     wake_blockage,
     wake_buoyancy_drag,
+    window_mean_uncertainty,
 )
 
 BODY_METRIC_KEYS = {
@@ -310,6 +311,57 @@ def test_crossing_strouhal_without_cycles_is_nan():
     t = np.linspace(0.0, 1.0, 101)
     result = crossing_strouhal(t, np.zeros_like(t), 0.1, 1.0, None)
     assert result["shedding_cycles"] == 0 and math.isnan(result["strouhal_zero_crossing"])
+
+
+def _ar1(rng: np.random.Generator, phi: float, n: int) -> np.ndarray:
+    """An AR(1) series x_k = φ x_{k-1} + e_k (unit white noise e), started stationary."""
+    from scipy.signal import lfilter
+
+    x0 = rng.standard_normal() / math.sqrt(1.0 - phi**2)
+    return lfilter([1.0], [1.0, -phi], rng.standard_normal(n), zi=[phi * x0])[0]
+
+
+def test_window_mean_uncertainty_of_an_ar1_series_matches_its_exact_correlation_time():
+    """AR(1) with φ = 0.9 at Δt = 1 s: ρ_k = φ^k, so τ_int = ½ + φ/(1 − φ) = 9.5 s and the
+    mean's variance is 2 τ_int σ²/N with σ² = 1/(1 − φ²)."""
+    phi, n = 0.9, 200_000
+    x = _ar1(np.random.default_rng(1), phi, n)
+    result = window_mean_uncertainty(np.arange(n, dtype=float), x, (0.0, float(n)))
+    tau = 0.5 + phi / (1.0 - phi)
+    assert result["correlation_time_s"] == pytest.approx(tau, rel=0.05)
+    assert result["standard_error"] == pytest.approx(
+        math.sqrt(2.0 * tau / (n * (1.0 - phi**2))), rel=0.05)
+    assert result["independent_samples"] == pytest.approx(n / (2.0 * tau), rel=0.05)
+
+
+def test_window_mean_uncertainty_is_calibrated_when_the_window_holds_many_correlation_times():
+    """Over 400 AR(1) windows (φ = 0.8, N = 2000: about 220 independent samples) the window
+    mean of a zero-mean series, divided by its standard error, has a spread of 1 (it would be
+    √(2 τ_int) ≈ 3 with the naive s/√N)."""
+    rng = np.random.default_rng(2)
+    t = np.arange(2000, dtype=float)
+    z = []
+    for _ in range(400):
+        r = window_mean_uncertainty(t, _ar1(rng, 0.8, t.size), (0.0, 2000.0))
+        z.append(r["mean"] / r["standard_error"])
+    assert np.std(z) == pytest.approx(1.0, abs=0.1)
+
+
+def test_window_mean_uncertainty_of_white_noise_and_of_a_constant():
+    n = 100_000
+    t = np.linspace(0.0, 1.0, n)
+    noise = np.random.default_rng(3).standard_normal(n)
+    result = window_mean_uncertainty(t, noise, (0.0, 1.0))
+    assert result["standard_error"] == pytest.approx(1.0 / math.sqrt(n), rel=0.03)
+    assert result["correlation_time_s"] == pytest.approx(0.5 * (t[1] - t[0]), rel=0.03)
+    flat = window_mean_uncertainty(t, np.full(n, 2.5), (0.0, 1.0))
+    assert flat["mean"] == 2.5 and flat["standard_error"] == 0.0
+
+
+def test_window_mean_uncertainty_refuses_uneven_sampling():
+    t = np.concatenate([np.linspace(0.0, 1.0, 50), np.linspace(1.1, 3.0, 20)])
+    with pytest.raises(ValueError, match="evenly sampled"):
+        window_mean_uncertainty(t, np.sin(t), (0.0, 3.0))
 
 
 def test_body_metrics_of_constant_lift_gives_nan_frequency():

@@ -238,6 +238,25 @@ def test_bar_load_window_means_give_lift_and_moment(tmp_path):
     np.testing.assert_allclose(loads, [(3.0, 0.3), (9.0, 0.9)], rtol=1e-12)
 
 
+def test_fsi1_report_tip_uncertainty_is_over_the_runs_analysis_window(tmp_path):
+    """The report's standard error of the tip's mean uy reads the run's own analysis window:
+    a tip at 1 mm before it and at 2 mm with a ±0.1 mm alternation inside it (which averages
+    out: ρ_1 = -1, so τ_int is half a sample and the error s/√N)."""
+    from coupling.coupling_report import tip_uy_uncertainty
+
+    t = np.arange(0.0, 6.0005, 0.001)
+    uy = np.where(t < 3.0, 1e-3, 2e-3 + 1e-4 * (-1.0) ** np.arange(t.size))
+    zero = 0 * t
+    np.savetxt(tmp_path / "structure_top_displacement.csv", np.column_stack([t, zero, uy, zero]),
+               delimiter=",", header="t,ux,uy,uz", comments="")
+    summary = {"metrics": {"bodies": {"flag": {"analysis_window_s": [3.0, 6.0]}}}}
+    u = tip_uy_uncertainty(tmp_path, summary)
+    inside = t >= 3.0
+    assert u["mean"] == pytest.approx(2e-3, rel=1e-3)
+    assert u["standard_error"] == pytest.approx(uy[inside].std(ddof=1) / math.sqrt(inside.sum()),
+                                                rel=1e-6)
+
+
 def test_fsi1_report_windows_start_at_zero_or_later():
     from coupling.coupling_report import last_three_windows
 
@@ -277,8 +296,12 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "N/m (-2.5 %), lift 0.751 N/m (-1.7 %). Target: each within 10 % of Turek & Hron, so uy "
     "misses, now on the high side. The tip's 3 s means over 12-24 s are 0.96, 0.98, 0.84 "
     "and 1.03 mm and over 3-24 s it is 0.921 mm (+12.2 %), against 0.815 mm (-0.8 %) for "
-    "the one-sided bar (test [24s]). Suspected cause: the wander plus a bar load above what "
-    "the reference deflection implies (the bar alone matches the plane-strain strip to 1 %, "
+    "the one-sided bar (test [24s]). The standard error of the 12-24 s mean, from the tip's "
+    "correlation time (0.59 s; coupling.force_analysis.window_mean_uncertainty), is 0.055 "
+    "mm (6.7 % of the reference, on 10.2 independent samples), so the +16.1 % is 2.4 "
+    "standard errors above the reference: more than the wander. Suspected cause: the "
+    "wander plus a bar load above what the reference deflection implies (the bar alone "
+    "matches the plane-strain strip to 1 %, "
     "test_plane_strain_bar_matches_the_strip_reference). The two-sided bar carries the "
     "whole pressure difference (the one-sided bar's four rows carry 95 % of it, "
     "tests/test_two_sided.py), and its own lift is about 7 % above the one-sided bar's "
@@ -292,6 +315,10 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "Measured: the case's run continued to 24 s (resumed at f3877cd; 2767 s in all) and "
     "averaged over 12-24 s gives tip uy 0.733 mm (-10.6 %), drag 13.94 N/m (-2.5 %), lift "
     "0.778 N/m (+1.9 %). Target: each within 10 % of Turek & Hron, so uy misses by 0.6 %. "
+    "The standard error of that 12-24 s mean, from the tip's correlation time (0.77 s; "
+    "coupling.force_analysis.window_mean_uncertainty), is 0.087 mm (10.6 % of the "
+    "reference, on 7.8 independent samples, so a lower bound): the miss is one standard "
+    "error. "
     "The tip's 3 s means over 12-24 s are 0.77, 0.82, 0.46 and 0.88 mm while the drag stays "
     "within 0.02 N/m; over 3-24 s uy is 0.815 mm (-0.8 %). Suspected cause: a slow wander of "
     "the pressure over the bar's aft half, on a bar whose own load is small (a root moment of "
@@ -338,12 +365,16 @@ def test_fsi1_production_matches_turek_hron(name, sets):
     13.84, 13.90, 13.96 N/m and 0.731, 0.741, 0.755 N/m), but the tip is not: the bar's root
     moment wanders at about 0.25 Hz (0.5 s means 0.031-0.060 N m/m), and the uy means over
     the same windows are 0.82, 1.10 and 0.85 mm (std 0.28 mm within 9-12 s; the 3-12 s mean
-    is +12 %). So the uy pass depends on where the 3 s window falls in that wander.
+    is +12 %). So the uy pass depends on where the 3 s window falls in that wander: the
+    standard error of the 9-12 s mean, from the tip's correlation time (0.55 s;
+    coupling.force_analysis.window_mean_uncertainty), is 0.167 mm, 20 % of the reference, on
+    2.7 independent samples (a lower bound), twice the 10 % target.
 
     With the bar two-sided (``bodies.flag.two_sided``, so that its faces' pressures no longer
     mix; 0e19aca, 1297 s): uy +5.7 %, ux -2.1 %, drag -2.5 %, lift +2.6 %. The bar's own lift
     over 3-6, 6-9 and 9-12 s is 0.455, 0.445 and 0.457 N/m (one-sided 0.403, 0.445, 0.414),
-    but its tip still wanders: 0.70, 1.07 and 0.87 mm."""
+    but its tip still wanders: 0.70, 1.07 and 0.87 mm (standard error of the 9-12 s mean
+    0.154 mm, 19 % of the reference, on 3.6 independent samples)."""
     from coupling.coupling_report import FSI1_REFERENCE, FSI1_TOLERANCE, fsi1_values
 
     values = fsi1_values(run_fsi1_production(name, *sets))
@@ -394,7 +425,9 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
         "the expectation holds there. Suspected cause: both tips wander at about 0.25 Hz "
         "(std 0.3-0.5 mm inside each 3 s window) with the bar's own small load (a root moment "
         "of about 0.05 N m/m), so one 3 s window mean cannot rank two runs whose means differ "
-        "by 0.05 mm. The rigid bar's own load wanders too (root moment 0.0704, 0.0856 and "
+        "by 0.05 mm (the means' standard errors, from the tips' correlation times, are 0.094 "
+        "and 0.167 mm: coupling.force_analysis.window_mean_uncertainty). The rigid bar's own "
+        "load wanders too (root moment 0.0704, 0.0856 and "
         "0.0473 N m/m over 3-6, 6-9 and 9-12 s; docs/validation.md, the bar-load table), so "
         "the one-way tip follows the fluid's wander. Next: a longer run and window."))),
     pytest.param("-two-sided", ("bodies.flag.two_sided=true",), id="two-sided"),
