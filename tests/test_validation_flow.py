@@ -292,7 +292,7 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "s window gave 0.2005. Cause: the 5 % blockage, measured with the case at 10 D across "
         "(see the case's row); corrected for it, this run's St is 0.1974."))),
     # The case 25 D across (blockage 4 %), the same D/20, scheme and window. Held to the bands
-    # uncorrected. Predicted before it ran (7a45f3f): St 0.1996 from the line through the 20 D
+    # uncorrected. Predicted in 04dd2e5, while it ran: St 0.1996 from the line through the 20 D
     # and 10 D runs, 0.1997 from the 20 D run's corrected St; Cd about 1.293, Cl about 0.579.
     pytest.param("cylinder-re200-width-25", WIDE_RE200, id="cylinder-re200-width-25"),
     # The case's run at D/15 until it moved to D/20, kept for the convergence in D/dp.
@@ -369,8 +369,8 @@ def test_cylinder_re200_corrected_strouhal_at_a_third_width():
     """The St correction, confirmed by two widths above, checked at a third: the case 25 D
     across (β = 4 %) against 10 D (10 %), corrected, must agree within the same 0.5 %
     (BLOCKAGE_AGREEMENT), where the correction predicts about 2.8 % between them uncorrected.
-    Set before the 25 D run was measured (7a45f3f). Only St: the Cd and Cl corrections already
-    failed the two-width test."""
+    Set in 04dd2e5, before the 25 D run (code of 7a45f3f) ended. Only St: the Cd and Cl
+    corrections already failed the two-width test."""
     wide = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-width-25", *WIDE_RE200)
     narrow = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-blockage-10",
                       *NARROW_RE200)
