@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling.flow_report import dp_per_d, scheme_label
-from coupling.force_analysis import window_mean_uncertainty
+from coupling.force_analysis import FEW_INDEPENDENT_SAMPLES, window_mean_uncertainty
 
 VIV_REDUCED_VELOCITIES = (3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
 VIV_LOCKIN_BAND = (0.4, 0.65)  # peak A/D, Prasanth & Mittal 2008 (laminar 2D, m* = 10)
@@ -336,8 +336,8 @@ def fsi_section(lines, load, missing, rev, runs: Path) -> None:
               "tip is: its mean uy over the three 3 s windows before the analysis window's end. "
               "The column before it is the standard error of the window's mean uy, from the "
               "tip's own correlation time (`coupling.force_analysis.window_mean_uncertainty`), "
-              "with the number of independent samples it rests on; below about 10 it is a lower "
-              "bound.",
+              "with the number of independent samples it rests on; below about 30 it is a lower "
+              "bound (up to 1.85 times too small at 9 samples).",
               "",
               "| run | mode | D/dp | scheme | tip uy (mm) | tip ux (mm) | drag (N/m) | "
               "lift (N/m) | wall time | commit | tip uy standard error (mm) | "
@@ -395,10 +395,14 @@ def tip_uy_uncertainty(run: Path, summary: dict) -> dict[str, float]:
 
 
 def _uy_standard_error(run: Path, summary: dict) -> str:
-    u = tip_uy_uncertainty(run, summary)
+    try:
+        u = tip_uy_uncertainty(run, summary)
+    except (OSError, ValueError) as exc:
+        return f"– ({exc})"
     share = 100 * u["standard_error"] / FSI1_REFERENCE["uy"]
+    bound = ", a lower bound" if u["independent_samples"] < FEW_INDEPENDENT_SAMPLES else ""
     return (f"{u['standard_error'] * 1e3:.3f} ({share:.1f} % of the reference; "
-            f"{u['independent_samples']:.1f} samples)")
+            f"{u['independent_samples']:.1f} samples{bound})")
 
 
 def _uy_windows(run: Path, summary: dict) -> str:

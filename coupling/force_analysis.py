@@ -27,6 +27,9 @@ from numpy.typing import ArrayLike
 
 # Fewer samples than this cannot give a meaningful mean, spread or spectrum.
 MIN_WINDOW_SAMPLES = 8
+# Below this many estimated independent samples, window_mean_uncertainty's standard error
+# runs low by over 10 % (its docstring's AR(1) measurements): read it as a lower bound.
+FEW_INDEPENDENT_SAMPLES = 30
 # Zero-padding factor of the FFT: the bin spacing is 1/(8 T), so the parabolic refinement
 # works on a well-resolved main lobe.
 ZERO_PAD_FACTOR = 8
@@ -275,18 +278,20 @@ def window_mean_uncertainty(t: ArrayLike, signal: ArrayLike,
         τ_int = Δt (½ + Σ_{k=1}^{K} ρ_k)
 
     gives var(mean) = 2 τ_int s² / T over a window of length T = N Δt. The sum stops at K,
-    the last lag before ρ first falls to zero or below (the initial positive sequence), where
-    the estimate of ρ_k turns to noise. Returned:
+    the last lag before ρ first falls to zero or below (a first-zero-crossing cut), where the
+    estimate of ρ_k turns to noise. Returned:
 
     * ``mean`` and ``standard_error`` (s √(2 τ_int / T));
     * ``correlation_time_s`` (τ_int) and ``independent_samples`` (T / (2 τ_int)).
 
     The estimate comes from the window alone, so it is biased low when the window holds few
-    correlation times: over 400 AR(1) windows of 2000 samples, the window means fell a spread
-    of 1.0 standard errors from zero with about 220 independent samples, 1.4 with 10 and 1.85
-    with 5. Below about 10 ``independent_samples``, read it as a lower bound. Raises
-    ValueError for an unevenly sampled window (spacing varying by more than 1 %), since ρ_k is
-    taken over lags k Δt.
+    correlation times. Over 400 AR(1) windows of 2000 samples each, the window means fell a
+    spread of 1.0, 1.06, 1.09, 1.14, 1.4 and 1.85 standard errors from zero where the median
+    estimated ``independent_samples`` was 223, 55, 34, 24, 15 and 9. Below about 30, read the
+    error as a lower bound (:data:`FEW_INDEPENDENT_SAMPLES`). A quasi-periodic series (a slow
+    wander of period P) is cut near its quarter period, τ_int ≈ P/2π, so a window of under a
+    period or two gives an order of magnitude only. Raises ValueError for an unevenly sampled
+    window (spacing varying by more than 1 %), since ρ_k is taken over lags k Δt.
     """
     t_w, y, _t0, _t1 = _windowed(t, signal, window)
     steps = np.diff(t_w)
@@ -298,7 +303,7 @@ def window_mean_uncertainty(t: ArrayLike, signal: ArrayLike,
     deviation = y - y.mean()
     variance = float(np.dot(deviation, deviation)) / n
     mean = float(y.mean())
-    if variance == 0.0:
+    if float(np.ptp(y)) <= 1e-12 * float(np.max(np.abs(y))):  # constant to round-off
         return {"mean": mean, "standard_error": 0.0, "correlation_time_s": 0.5 * dt,
                 "independent_samples": float(n)}
     padded = np.fft.rfft(deviation, 2 * n)  # zero-padded: the linear, not circular, correlation

@@ -358,6 +358,33 @@ def test_window_mean_uncertainty_of_white_noise_and_of_a_constant():
     assert flat["mean"] == 2.5 and flat["standard_error"] == 0.0
 
 
+def test_window_mean_uncertainty_sums_the_linear_autocorrelation_up_to_its_first_zero():
+    """On 50 samples, against a direct sum: ρ_k = Σ_i d_i d_{i+k} / Σ_i d_i² (linear, not
+    circular: no wrap-around), τ_int = Δt (½ + ρ_1 + ... + ρ_K), K the last lag before the
+    first ρ_k ≤ 0."""
+    rng = np.random.default_rng(4)
+    x = _ar1(rng, 0.7, 50)
+    dt = 0.02
+    d = x - x.mean()
+    rho = np.correlate(d, d, "full")[d.size - 1:] / np.dot(d, d)
+    k = 1
+    while rho[k] > 0.0:
+        k += 1
+    assert 2 <= k - 1 <= 10  # a cut that a wrong index or a circular correlation would move
+    tau = dt * (0.5 + rho[1:k].sum())
+    result = window_mean_uncertainty(dt * np.arange(50), x, (0.0, 1.0))
+    assert result["correlation_time_s"] == pytest.approx(tau, rel=1e-12)
+    assert result["standard_error"] == pytest.approx(
+        x.std(ddof=1) * math.sqrt(2.0 * tau / (50 * dt)), rel=1e-12)
+    circular = np.array([np.dot(d, np.roll(d, -j)) for j in range(d.size)]) / np.dot(d, d)
+    assert not np.allclose(circular[1:k], rho[1:k], rtol=1e-3)
+
+
+def test_window_mean_uncertainty_of_a_constant_with_round_off():
+    flat = window_mean_uncertainty(np.linspace(0.0, 1.0, 20), [0.1] * 20, (0.0, 1.0))
+    assert flat["standard_error"] == 0.0 and flat["independent_samples"] == 20.0
+
+
 def test_window_mean_uncertainty_refuses_uneven_sampling():
     t = np.concatenate([np.linspace(0.0, 1.0, 50), np.linspace(1.1, 3.0, 20)])
     with pytest.raises(ValueError, match="evenly sampled"):

@@ -317,8 +317,8 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "effective Reynolds number (a Re 100 Taylor-Green vortex decays at 2.5 nu)."))),
 ])
 def test_cylinder_re200_production(run, sets):
-    """The case's run (D/20), that run continued to 9 s, the case at D/15, and the same case
-    with the first scheme (cubic spline, D/20)."""
+    """The case's run (D/20), that run continued to 9 s, the case 25 D across, the case at
+    D/15, and the same case with the first scheme (cubic spline, D/20)."""
     _check_shedding(run_case("cylinder-re200", VALIDATION_OUT / run, *sets), RE200)
 
 
@@ -368,7 +368,7 @@ def test_cylinder_re200_blockage_correction_accounts_for_the_width(key):
 def test_cylinder_re200_corrected_strouhal_at_a_third_width():
     """The St correction, confirmed by two widths above, checked at a third: the case 25 D
     across (β = 4 %) against 10 D (10 %), corrected, must agree within the same 0.5 %
-    (BLOCKAGE_AGREEMENT), where the correction predicts about 2.8 % between them uncorrected.
+    (BLOCKAGE_AGREEMENT), where the correction predicts about 2.7 % between them uncorrected.
     Set in 04dd2e5, before the 25 D run (code of 7a45f3f) ended. Only St: the Cd and Cl
     corrections already failed the two-width test."""
     wide = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-width-25", *WIDE_RE200)
