@@ -235,8 +235,9 @@ class FlowMonitor(Monitor):
                 except ValueError:
                     pass  # not a case the correction models
                 else:
-                    # St only: the Re 200 case at two widths confirms the St correction and
-                    # refutes the Cd and Cl ones (tests/test_validation_flow.py).
+                    # St only: the Re 200 case at 20 D and 10 D across confirms the St
+                    # correction (25 D: 0.8 % off, against 0.5 %) and refutes the Cd and Cl
+                    # ones (tests/test_validation_flow.py).
                     corrected = blockage_corrected(stats["cd_mean"], stats["cl_amplitude"],
                                                    stats["strouhal"], blockage)
                     stats["blockage_corrected"] = {

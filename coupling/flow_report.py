@@ -195,7 +195,7 @@ def corrected_coefficients(summary: dict) -> dict[str, float]:
 
 
 def blockage_section(lines: list[str], load, rev) -> None:
-    """The cylinder runs corrected to an unconfined stream, with Re 200 at two widths."""
+    """The cylinder runs corrected to an unconfined stream, with Re 200 at three widths."""
     runs = [(name, case, load(name)) for name, case in BLOCKAGE_TABLE]
     runs = [(name, case, s) for name, case, s in runs if s is not None]
     if not runs:
@@ -212,7 +212,9 @@ def blockage_section(lines: list[str], load, rev) -> None:
               "is taken off. Where the correction holds, the Re 200 widths agree once "
               "corrected: the rows after them give the corrected 10 % run over each wider one, "
               "against the targets (tests/test_validation_flow.py tests all three at 5 % and "
-              "St at 4 %; the 4 % row's Cd and Cl are shown, not tested). Only St's holds, so "
+              "St at 4 %; the 4 % row's Cd and Cl are shown, not tested). Only St's held (at 5 %; "
+              "at 4 % it misses by 0.8 %, about two standard errors of a four-cycle window's "
+              "St), so "
               "only the corrected St is compared with its band (and stored in summary.json); "
               "the corrected Cd and Cl are shown for the record. Re 20 is steady: its Cl and St "
               "are not shown. The last "

@@ -14,7 +14,7 @@ Conventions
 The blockage correction (:func:`blockage_corrected`) is derived here from potential-flow images
 (see :func:`solid_blockage`, :func:`wake_blockage` and :func:`wake_buoyancy_drag`); the unit
 tests check the image sums numerically, and docs/validation.md tests the whole correction on
-one case at two widths. It is reported beside the measured coefficients, never in their place.
+one case at three widths. It is reported beside the measured coefficients, never in their place.
 """
 
 from __future__ import annotations
@@ -409,8 +409,8 @@ def wake_blockage(cd: float, blockage: float) -> float:
     upstream speed at U (the tunnel's reference, here the inflow's) adds Q/(2H) at the body:
     ε_w = Q/(2 H U) = C_D β / 4, the source model of Allen & Vincenti (1944) for a 2D body.
     The inflow here is a finite distance L upstream, not at infinity; its mirror image of the
-    source raises ε_w by coth(2π L/H), 1.01 for the cylinder cases (L = 8 D, H = 20 D), which
-    is left out.
+    source raises ε_w by coth(2π L/H), 1.01 for the cylinder cases (L = 8 D, H = 20 D) and
+    1.04 at H = 25 D, which is left out.
     """
     return 0.25 * float(cd) * float(blockage)
 
