@@ -235,9 +235,9 @@ class FlowMonitor(Monitor):
                 except ValueError:
                     pass  # not a case the correction models
                 else:
-                    # St only: the Re 200 case at 20 D and 10 D across confirms the St
-                    # correction (25 D: 0.8 % off, against 0.5 %) and refutes the Cd and Cl
-                    # ones (tests/test_validation_flow.py).
+                    # St only: for the Re 200 case the St correction agreed at 20 D and 10 D
+                    # across (+0.1 %), missed at 25 D (-0.8 % against 0.5 %), and the Cd and
+                    # Cl ones failed (tests/test_validation_flow.py).
                     corrected = blockage_corrected(stats["cd_mean"], stats["cl_amplitude"],
                                                    stats["strouhal"], blockage)
                     stats["blockage_corrected"] = {

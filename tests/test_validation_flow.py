@@ -224,7 +224,7 @@ def test_cylinder_re20_coarse_reports_its_blockage_corrected_coefficients(cylind
     b = body(cylinder_re20_coarse)
     expected = blockage_corrected(b["cd_mean"], 0.0, 0.2, 0.05)
     stored = b["blockage_corrected"]
-    assert set(stored) == {"strouhal", "epsilon", "blockage"}  # St only: the one confirmed
+    assert set(stored) == {"strouhal", "epsilon", "blockage"}  # St only: held at 20 D, 10 D
     assert stored["blockage"] == pytest.approx(0.05, rel=1e-12)
     assert stored["epsilon"] == pytest.approx(expected["epsilon"], rel=1e-12)
     if b["strouhal"] is not None:  # a steady wake's St is noise, or nan (null)
@@ -276,14 +276,15 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "window's sampling. Cause, partly measured: the blockage (a periodic row of cylinders "
         "20 D apart). The same case 10 D across (row [cylinder-re200-blockage-10], 10 %) gives "
         "St 0.2052, so St rises 0.0047 per 5 % of blockage, and a line through the two widths "
-        "reads 0.1958 at none; corrected for blockage the case's St is 0.1969 "
+        "reads 0.1957 at none; corrected for blockage the case's St is 0.1969 "
         "(test_cylinder_blockage_corrected_strouhal). But 25 D across (row "
-        "[cylinder-re200-width-25], 4 %) gives 0.2014, not the 0.1996 that line predicted, so "
-        "below 5 % a wider domain does not bring St into the band: 20 D and 25 D differ by "
-        "about what one four-cycle window scatters (this run: 0.2005 over 3.5-6 s, 0.2011 "
-        "over 3.5-9 s). Suspected remainder: resolution, since St fell from 0.208 at D/15 to "
-        "0.2005 at D/20 (row [cylinder-re200-d-over-dp-15]). The target here stays the "
-        "uncorrected St, which the issue allows at 5 %."))),
+        "[cylinder-re200-width-25], 4 %) gives 0.2014, not the 0.1995 that line gives at 4 %: "
+        "at 4 % the wider domain did not bring St into the band, though the predicted 0.1996 "
+        "was only 0.0004 inside it, within one four-cycle window's scatter (this run: 0.2005 "
+        "over 3.5-6 s, 0.2011 over 3.5-9 s). Blockage may still explain the whole excess "
+        "(corrected, the 25 D St is 0.1986); resolution is the other suspect, since St fell "
+        "from 0.208 at D/15 to 0.2005 at D/20 (row [cylinder-re200-d-over-dp-15]). The target "
+        "here stays the uncorrected St, which the issue allows at 5 %."))),
     # The case's run continued from 6 s to 9 s: a window of ten cycles instead of four.
     pytest.param("cylinder-re200-9s",
                  (NO_SNAPSHOTS, "time.end=9.0", "metrics.analysis_window=[3.5,9.0]"),
@@ -296,8 +297,8 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "2.2 standard errors of the crossing estimate beyond the band's edge, where the 3.5-6 "
         "s window gave 0.2005. Cause: partly the 5 % blockage, measured with the case at 10 D "
         "across (see the case's row); corrected for it, this run's St is 0.1974. At 25 D "
-        "across St is 0.2014 (row [cylinder-re200-width-25]), so a wider domain alone does not "
-        "remove the excess; suspected remainder: resolution (see the case's row)."))),
+        "across St is 0.2014 (row [cylinder-re200-width-25]): the wider domain did not remove "
+        "the excess at 4 %; resolution is the other suspect (see the case's row)."))),
     # The case 25 D across (blockage 4 %), the same D/20, scheme and window. Held to the bands
     # uncorrected. Predicted in 04dd2e5, before any 25 D result (a first run, at 7a45f3f, was
     # lost unfinished with its machine): St 0.1996 from the line through the 20 D and 10 D
@@ -310,14 +311,16 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "cycles), fluid mass -0.10 %. Target: the published bands Cd 1.17-1.40, Cl amplitude "
         "0.50-0.75, St 0.19-0.20; Cd and Cl are inside, St is 0.0014 (0.7 %) above. Predicted "
         "before the run (04dd2e5): St 0.1996, Cd 1.293, Cl 0.579. Against the 20 D run over "
-        "the same 3.5-6 s window St rose by 0.0009 (crossings 0.2011 against 0.1999 +/- "
-        "0.0006) where less blockage should lower it by about 0.0009, Cd stayed (1.2995 "
-        "against 1.3005) and the Cl amplitude fell 1.1 % where a rise was predicted. Suspected "
-        "cause: between 5 % and 4 % the blockage effect (about 0.4 % in St and 0.6 % in Cd by "
-        "the predictions) is about what one four-cycle window scatters (0.3 %: the 20 D run "
-        "gives 0.2005 over 3.5-6 s and 0.2011 over 3.5-9 s), so the width no longer decides "
-        "St; the remaining excess over the band's edge is then most likely resolution, since "
-        "St fell from 0.208 at D/15 to 0.2005 at D/20."))),
+        "the same 3.5-6 s window St rose (spectral 0.2014 against 0.2005, +0.0009; crossings "
+        "0.2011 against 0.1999 +/- 0.0006, +0.0012) where less blockage should lower it by "
+        "0.0008 (the correction) to 0.0010 (the line), Cd stayed (1.2995 against 1.3005) and "
+        "the Cl amplitude fell 1.1 % where a rise was predicted. Suspected cause: between 5 % "
+        "and 4 % the predicted blockage effect on St (0.4-0.5 %) is about what one four-cycle "
+        "window scatters (0.3 %: the 20 D run gives 0.2005 over 3.5-6 s and 0.2011 over "
+        "3.5-9 s), and the prediction was only 0.0004 inside the band, so this run cannot show "
+        "whether the width would bring St in. Blockage may still explain the whole excess (the "
+        "correction takes 1.4 % off St at 4 %, twice the 0.7 % excess: corrected, 0.1986); "
+        "resolution is the other suspect (St 0.208 at D/15, 0.2005 at D/20)."))),
     # The case's run at D/15 until it moved to D/20, kept for the convergence in D/dp.
     pytest.param("cylinder-re200-d-over-dp-15", ("fluid.dp=0.006666666666666667", NO_SNAPSHOTS),
                  marks=pytest.mark.xfail(strict=True, reason=(
@@ -394,13 +397,13 @@ def test_cylinder_re200_blockage_correction_accounts_for_the_width(key):
     "corrected (epsilon 0.0143 and 0.0416), 0.1986 and 0.1970 (-0.8 %). Target: within 0.5 % "
     "once corrected, set before the 25 D run (04dd2e5). The 20 D run met it (+0.1 %). "
     "Suspected cause: the sampling of a four-cycle window rather than the correction: the 25 D "
-    "run's "
-    "St is 0.0009 above the 20 D run's where the correction predicts 0.0009 below, and one "
-    "run's St moves by 0.0006 between the 3.5-6 s and 3.5-9 s windows (cylinder-re200-9s); "
-    "with each St uncertain by about 0.3 %, the difference of two corrected values carries "
-    "about 0.4 %, so 0.8 % is about two of those."))
+    "run's St is 0.0009 above the 20 D run's where the correction predicts 0.0008 below, and "
+    "one run's St moves by 0.0006 between the 3.5-6 s and 3.5-9 s windows (cylinder-re200-9s). "
+    "The crossings' standard errors are 0.22 % (25 D) and 0.21 % (10 D), so the difference "
+    "carries about 0.3 % and 0.8 % is about 2.6 of those: unlikely from sampling alone, not "
+    "impossible; one window per width cannot separate the two."))
 def test_cylinder_re200_corrected_strouhal_at_a_third_width():
-    """The St correction, confirmed by two widths above, checked at a third: the case 25 D
+    """The St correction, confirmed at 20 D and 10 D above, checked at a third: the case 25 D
     across (β = 4 %) against 10 D (10 %), corrected, must agree within the same 0.5 %
     (BLOCKAGE_AGREEMENT), where the correction predicts about 2.7 % between them uncorrected.
     Set in 04dd2e5, before any 25 D result (the run measured is at clean be93416; a first
