@@ -300,16 +300,17 @@ def window_mean_uncertainty(t: ArrayLike, signal: ArrayLike,
         raise ValueError("window_mean_uncertainty needs evenly sampled times (spacing within "
                          f"1 %), got spacings from {np.min(steps):.3g} to {np.max(steps):.3g} s")
     n = y.size
-    deviation = y - y.mean()
-    variance = float(np.dot(deviation, deviation)) / n
     mean = float(y.mean())
+    deviation = y - mean
+    variance = float(np.dot(deviation, deviation)) / n
     if float(np.ptp(y)) <= 1e-12 * float(np.max(np.abs(y))):  # constant to round-off
         return {"mean": mean, "standard_error": 0.0, "correlation_time_s": 0.5 * dt,
                 "independent_samples": float(n)}
     padded = np.fft.rfft(deviation, 2 * n)  # zero-padded: the linear, not circular, correlation
     rho = np.fft.irfft(padded * np.conj(padded))[:n] / (n * variance)
-    nonpositive = np.flatnonzero(rho[1:] <= 0.0)
-    last = int(nonpositive[0]) if nonpositive.size else n - 1
+    # Some lag always reaches zero: the deviations sum to zero, so ρ_0 + 2 Σ_{k≥1} ρ_k = 0
+    # and Σ_{k≥1} ρ_k = -½.
+    last = int(np.flatnonzero(rho[1:] <= 0.0)[0])
     tau = dt * (0.5 + float(np.sum(rho[1:last + 1])))
     span = n * dt
     sample_std = math.sqrt(variance * n / (n - 1))
