@@ -27,7 +27,13 @@ FIRST_SCHEME_RUNS = {"cylinder-re100": "cylinder-re100-d-over-dp-20-verlet-cubic
 #: runs of a case shown under it with its scheme: at another D/dp (Re 100 has its own table),
 #: or continued past the case's end
 CASE_VARIANT_RUNS = {"cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder-re200-9s",
-                                       "cylinder-re200-blockage-10", "cylinder-re200-width-25")}
+                                       "cylinder-re200-blockage-10", "cylinder-re200-width-25",
+                                       "cylinder-re200-blockage-10-d-over-dp-15",
+                                       "cylinder-re200-blockage-10-d-over-dp-25")}
+#: the Re 200 case 10 D across at three D/dp, for its convergence at one width
+RE200_RESOLUTION_10D = {15: "cylinder-re200-blockage-10-d-over-dp-15",
+                        20: "cylinder-re200-blockage-10",
+                        25: "cylinder-re200-blockage-10-d-over-dp-25"}
 #: the Re 200 runs that differ only in the domain's width across the flow (20 D, 10 D, 25 D);
 #: each is compared with the narrowest one, 10 D, whose shift from the others is largest
 BLOCKAGE_RUNS = ("cylinder-re200", "cylinder-re200-blockage-10", "cylinder-re200-width-25")
@@ -139,7 +145,8 @@ def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> N
               "published bands from ../shared/references (Re 20: Cd 2.00–2.22; Re 100: Cd "
               "1.33–1.38, Cl amplitude 0.25–0.34, St 0.160–0.175; Re 200: Cd 1.17–1.40, Cl "
               "amplitude 0.50–0.75, St 0.19–0.20).", "",
-              "Each case's run first, then the case at another D/dp (`-d-over-dp-N`) or its run "
+              "Each case's run first, then the case at another D/dp (`-d-over-dp-N`), at another "
+              "width (`-blockage-10`: 10 D across; `-width-25`: 25 D), or both, or its run "
               "continued to a later end with a longer window (`-Ns`: to N s); a `-cubic` row "
               "is the same case with the first scheme "
               "(cubic spline, h = 1.3 dp, no shifting), kept for comparison.", "",
@@ -154,13 +161,14 @@ def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> N
         for run in (case, *CASE_VARIANT_RUNS.get(case, ()),
                     FIRST_SCHEME_RUNS.get(case, f"{case}-cubic")):
             s = load(run)
-            if s is None:
+            if s is None or s.get("status") != "completed":
                 if run == case:
                     lines.append(missing(run))
                 continue
             _cylinder_row(lines, run, s, BANDS[case], rev, runs)
     lines.append("")
     blockage_section(lines, load, rev)
+    resolution_section(lines, load, rev, runs)
 
 
 def summary_blockage(summary: dict) -> float:
@@ -263,6 +271,60 @@ def blockage_section(lines: list[str], load, rev) -> None:
             for k in keys)
         lines.append(f"| Re 200, a line through the {len(by_width)} widths (least squares), at "
                      f"β = 0 | 0 | – | – | {cells} | – |")
+    lines.append("")
+
+
+def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
+    """Re 200 at one width (10 D) and three D/dp: each refinement's change, and the case's St
+    scaled by the finest step's ratio (what the case would give at that D/dp, if the ratio
+    carries across widths)."""
+    runs = {per_d: load(name) for per_d, name in RE200_RESOLUTION_10D.items()}
+    runs = {per_d: s for per_d, s in runs.items()
+            if s is not None and s.get("status") == "completed"}
+    if len(runs) < 2:
+        return
+    keys = ("cd_mean", "cl_amplitude", "strouhal")
+    lines += ["### Re 200: convergence in D/dp at one width", "",
+              "The case 10 D across (β = 10 %, so that D/25 fits in about 1.6 h; the case's "
+              "20 D at D/25 would take about 3 h) at three D/dp, the same scheme and window. "
+              "Each row after the first gives, in brackets, the change from the row above; "
+              "the tests (tests/test_validation_flow.py) ask the D/20–D/25 change to be at "
+              "most 0.6 times the D/15–D/20 one (a first-order error's shrinking over these "
+              "steps) and under a quarter of the band's width (Cd 0.0575, Cl amplitude 0.0625, "
+              "St 0.0025). St is uncorrected; the corrected St uses the blockage correction of "
+              "the table above.", "",
+              "| D/dp | particles | mean Cd | Cl amplitude | St | St from crossings (cycles) | "
+              "corrected St | wall time | commit |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    previous = None
+    for per_d in sorted(runs):
+        s = runs[per_d]
+        b = next(iter(s["metrics"]["bodies"].values()))
+        values = {k: _finite(b.get(k)) for k in keys}
+        cells = []
+        for k in keys:
+            cell = _num(values[k], ".4f")
+            step = math.nan if previous is None else values[k] - previous[k]
+            if math.isfinite(step):
+                cell += f" ({step:+.4f})"
+            cells.append(cell)
+        lines.append(f"| {dp_per_d(s):.0f} | {s['particles']['total']:,} | {' | '.join(cells)} | "
+                     f"{crossing_cell(s, runs_dir / RE200_RESOLUTION_10D[per_d])} | "
+                     f"{_num(corrected_coefficients(s)['strouhal'], '.4f')} | "
+                     f"{s['wall_time_s']:.0f} s | {rev(s)} |")
+        previous = values
+    case = load("cylinder-re200")
+    finest, below = sorted(runs)[-1], sorted(runs)[-2]
+    if case is not None and finest > 20 and below == 20:
+        ratio = (_finite(next(iter(runs[finest]["metrics"]["bodies"].values()))["strouhal"])
+                 / _finite(next(iter(runs[20]["metrics"]["bodies"].values()))["strouhal"]))
+        st_case = _finite(case["metrics"]["bodies"]["cylinder"]["strouhal"])
+        lines += ["", f"The case (20 D, D/20) has St {st_case:.4f}. Scaled by the 10 D runs' "
+                  f"D/{finest} over D/20 ratio ({ratio:.4f}) it would read "
+                  f"{_band_mark(st_case * ratio, BANDS['cylinder-re200']['strouhal'])}, "
+                  f"against the band 0.19–0.20, if the ratio carries over to 20 D (not "
+                  f"measured at D/{finest}; the D/15 over D/20 ratio is tested across the "
+                  f"widths)."]
     lines.append("")
 
 

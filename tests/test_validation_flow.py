@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coupling.flow_report import BLOCKAGE_AGREEMENT, corrected_coefficients
+from coupling.flow_report import BLOCKAGE_AGREEMENT, RE200_RESOLUTION_10D, corrected_coefficients
 from coupling.force_analysis import blockage_corrected
 
 from .conftest import CASES, FIRST_SCHEME, REPO, sphfsi
@@ -419,67 +419,93 @@ def test_cylinder_re200_corrected_strouhal_at_a_third_width():
         c_wide["strouhal"], rel=BLOCKAGE_AGREEMENT["strouhal"])
 
 
-#: The Re 200 case 10 D across (NARROW_RE200) at three resolutions, for its convergence in
-#: D/dp at one width: D/20 is cylinder-re200-blockage-10.
-RESOLUTION_10D = {15: ("cylinder-re200-blockage-10-d-over-dp-15",
-                       ("fluid.dp=0.006666666666666667",)),
-                  20: ("cylinder-re200-blockage-10", ()),
-                  25: ("cylinder-re200-blockage-10-d-over-dp-25", ("fluid.dp=0.004",))}
+#: The Re 200 case 10 D across (NARROW_RE200) at three resolutions (RE200_RESOLUTION_10D), for
+#: its convergence in D/dp at one width: the --set of each (D/20 is the case's dp).
+RESOLUTION_10D_SETS = {15: ("fluid.dp=0.006666666666666667",), 20: (), 25: ("fluid.dp=0.004",)}
 #: How much a first-order error shrinks from the D/15-D/20 step to the D/20-D/25 step:
 #: (1/20 - 1/25) / (1/15 - 1/20); a second-order one shrinks to 0.46
 FIRST_ORDER_STEP_RATIO = 0.6
 
 
 def resolution_10d_run(per_d: int) -> dict:
-    run, sets = RESOLUTION_10D[per_d]
-    return run_case("cylinder-re200", VALIDATION_OUT / run, *NARROW_RE200, *sets)
+    return run_case("cylinder-re200", VALIDATION_OUT / RE200_RESOLUTION_10D[per_d],
+                    *NARROW_RE200, *RESOLUTION_10D_SETS[per_d])
 
 
-# Set in this commit, before either new run (the D/20 one is recorded). Predicted: St about
-# 0.2013 at D/25 (the 20 D case's step from D/15 to D/20, 0.208 to 0.2005, taken as
-# second-order and extrapolated to D/25, applied as a ratio at 10 D), corrected about 0.193;
-# Cd and the Cl amplitude within a few per cent of D/20 (1.336, 0.547). D/15 at 20 D was far
-# below D/20 in Cd and Cl (1.018, 0.260), so D/15 at 10 D is expected to be too.
+# Set in f3cadef, before either new run (the D/20 one is recorded), and revised after a
+# review while the D/25 run was at 7 % (no result seen). Predicted: St about 0.2013 at D/25
+# (the 20 D case's step from D/15 to D/20, 0.208 to 0.2005, taken as second-order and
+# extrapolated to D/25, applied as a ratio at 10 D), corrected about 0.193; Cd and the Cl
+# amplitude within a few per cent of D/20 (1.336, 0.547). D/15 at 20 D was far below D/20 in
+# Cd and Cl (1.018, 0.260), so D/15 at 10 D is expected to be too. With that St the last step
+# is about 0.0039, so the quarter-band test below is predicted to fail for St (0.0025); the
+# D/15 over D/20 St ratio is predicted to carry across the widths.
 @pytest.mark.validate
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
-def test_cylinder_re200_converges_in_d_over_dp_at_10d(key):
+def test_cylinder_re200_refinement_steps_shrink_at_10d(key):
     """Convergence in D/dp at Re 200 at one width (10 D across, so that D/25 fits in about
-    1.6 h; the case's 20 D at D/25 would take about 3 h): the refinement's change from D/20 to
-    D/25 must be (a) smaller than FIRST_ORDER_STEP_RATIO times the change from D/15 to D/20,
-    as a convergent first-order (or better) error is, and (b) under a quarter of the
-    published band's width (Cd 0.0575, Cl amplitude 0.0625, St 0.0025), so that refining
-    further cannot move the value across much of its band."""
-    values = {per_d: body(resolution_10d_run(per_d))[key] for per_d in RESOLUTION_10D}
+    1.6 h; the case's 20 D at D/25 would take about 3 h): the change from D/20 to D/25 must be
+    at most FIRST_ORDER_STEP_RATIO times the change from D/15 to D/20, as a convergent error
+    of first order or higher would be. This checks only that the steps shrink: D/15 is far
+    off in Cd and Cl (pre-asymptotic), which makes it a weak check for those two."""
+    values = {per_d: body(resolution_10d_run(per_d))[key] for per_d in RESOLUTION_10D_SETS}
     coarse_step, fine_step = values[20] - values[15], values[25] - values[20]
-    assert abs(fine_step) < FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
+    assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_10d(key):
+    """The refinement from D/20 to D/25 (10 D across) moved the value by less than a quarter
+    of its published band's width (Cd 0.0575, Cl amplitude 0.0625, St 0.0025). Necessary for
+    D/20 to be converged to that precision, not sufficient: an error of first order leaves
+    about 4 times the last step still to go at D/25, one of second order about 1.8 times."""
+    fine_step = (body(resolution_10d_run(25))[key] - body(resolution_10d_run(20))[key])
     band = RE200[key]
-    assert abs(fine_step) < (band[1] - band[0]) / 4, values
+    assert abs(fine_step) < (band[1] - band[0]) / 4, fine_step
 
 
 @pytest.mark.validate
 def test_cylinder_re200_d_over_dp_25_corrected_strouhal_in_band():
     """The 10 D run at D/25, its St corrected for its 10 % blockage (the correction that held
     between 10 D and 20 D to 0.1 %, and missed by 0.8 % against 25 D), in the published band
-    0.19-0.20. At D/20 it was 0.1970."""
+    0.19-0.20. At D/20 it was 0.1970, 0.007 inside both edges, so this fails only if D/25
+    moves St by more than about 3.5 %: the check that the finest run stays in the band, not
+    evidence about resolution (the next two tests)."""
     c = corrected_coefficients(resolution_10d_run(25))
     assert c["blockage"] == pytest.approx(0.1)
     assert in_band(c["strouhal"], RE200["strouhal"]), c["strouhal"]
 
 
 @pytest.mark.validate
-def test_cylinder_re200_resolution_accounts_for_the_case_strouhal_excess():
+def test_cylinder_re200_resolution_could_account_for_the_case_strouhal_excess():
     """The suspect for the case's St (0.2005 at D/20, 20 D across, 0.25 % above the band)
-    other than blockage, measured: resolution. At 10 D the St must fall from D/20 to D/25 by
-    more than two standard errors of the difference (the two windows' mean-crossing
-    estimates, combined in quadrature), and the case's St scaled by that ratio must lie in
-    the band 0.19-0.20: the D/25 run at 20 D that the ratio stands for would meet it."""
+    other than blockage: resolution. At 10 D the lift's mean-crossing St must fall from D/20
+    to D/25 by more than two of its standard errors combined in quadrature (each an order of
+    magnitude, not a confidence interval: force_analysis.crossing_strouhal), and the case's
+    St scaled by the 10 D runs' spectral D/25 over D/20 ratio must lie in the band
+    0.19-0.20: the case at D/25 would meet it, if the ratio carries over to 20 D (the next
+    test checks that for D/15 over D/20; D/25 at 20 D is not measured)."""
     b20, b25 = body(resolution_10d_run(20)), body(resolution_10d_run(25))
-    fall = b20["strouhal"] - b25["strouhal"]
+    fall = b20["strouhal_zero_crossing"] - b25["strouhal_zero_crossing"]
     error = float(np.hypot(b20["strouhal_standard_error"], b25["strouhal_standard_error"]))
-    assert fall > 2 * error, (b20["strouhal"], b25["strouhal"], error)
+    assert fall > 2 * error, (fall, error)
     case = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200", NO_SNAPSHOTS)
     scaled = body(case)["strouhal"] * b25["strouhal"] / b20["strouhal"]
     assert in_band(scaled, RE200["strouhal"]), scaled
+
+
+@pytest.mark.validate
+def test_cylinder_re200_resolution_ratio_carries_across_widths():
+    """The proxy of the test above, checked where both widths are measured: the spectral St
+    ratio D/15 over D/20 at 10 D within BLOCKAGE_AGREEMENT's 0.5 % of the same ratio at 20 D
+    (0.2084 over 0.2005, 1.0395)."""
+    at_10d = body(resolution_10d_run(15))["strouhal"] / body(resolution_10d_run(20))["strouhal"]
+    coarse = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200-d-over-dp-15",
+                      "fluid.dp=0.006666666666666667", NO_SNAPSHOTS)
+    case = run_case("cylinder-re200", VALIDATION_OUT / "cylinder-re200", NO_SNAPSHOTS)
+    at_20d = body(coarse)["strouhal"] / body(case)["strouhal"]
+    assert at_10d == pytest.approx(at_20d, rel=BLOCKAGE_AGREEMENT["strouhal"])
 
 
 @pytest.mark.validate
