@@ -274,6 +274,9 @@ def blockage_section(lines: list[str], load, rev) -> None:
     lines.append("")
 
 
+_LABELS = {"cd_mean": "mean Cd", "cl_amplitude": "Cl amplitude", "strouhal": "St"}
+
+
 def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
     """Re 200 at one width (10 D) and three D/dp: each refinement's change, and the case's St
     scaled by the finest step's ratio (what the case would give at that D/dp, if the ratio
@@ -316,15 +319,19 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
     case = load("cylinder-re200")
     finest, below = sorted(runs)[-1], sorted(runs)[-2]
     if case is not None and finest > 20 and below == 20:
-        ratio = (_finite(next(iter(runs[finest]["metrics"]["bodies"].values()))["strouhal"])
-                 / _finite(next(iter(runs[20]["metrics"]["bodies"].values()))["strouhal"]))
-        st_case = _finite(case["metrics"]["bodies"]["cylinder"]["strouhal"])
-        lines += ["", f"The case (20 D, D/20) has St {st_case:.4f}. Scaled by the 10 D runs' "
-                  f"D/{finest} over D/20 ratio ({ratio:.4f}) it would read "
-                  f"{_band_mark(st_case * ratio, BANDS['cylinder-re200']['strouhal'])}, "
-                  f"against the band 0.19–0.20, if the ratio carries over to 20 D (not "
-                  f"measured at D/{finest}; the D/15 over D/20 ratio is tested across the "
-                  f"widths)."]
+        fine = next(iter(runs[finest]["metrics"]["bodies"].values()))
+        base = next(iter(runs[20]["metrics"]["bodies"].values()))
+        measured = case["metrics"]["bodies"]["cylinder"]
+        scaled = []
+        for k in keys:
+            ratio = _finite(fine.get(k)) / _finite(base.get(k))
+            value = _finite(measured.get(k)) * ratio
+            scaled.append(f"{_LABELS[k]} {_finite(measured.get(k)):.4f} × {ratio:.4f} = "
+                          f"{_band_mark(value, BANDS['cylinder-re200'][k])}")
+        lines += ["", f"Scaled by the 10 D runs' D/{finest} over D/20 ratios, the case (20 D, "
+                  f"D/20) would read: {'; '.join(scaled)}, if the ratios carry over to 20 D "
+                  f"(not measured at D/{finest}; the St ratio of D/15 over D/20 is tested across "
+                  f"the widths). Bands: Cd 1.17–1.40, Cl amplitude 0.50–0.75, St 0.19–0.20."]
     lines.append("")
 
 

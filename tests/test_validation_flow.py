@@ -282,9 +282,14 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "at 4 % the wider domain did not bring St into the band, though the predicted 0.1996 "
         "was only 0.0004 inside it, within one four-cycle window's scatter (this run: 0.2005 "
         "over 3.5-6 s, 0.2011 over 3.5-9 s). Blockage may still explain the whole excess "
-        "(corrected, the 25 D St is 0.1986); resolution is the other suspect, since St fell "
-        "from 0.208 at D/15 to 0.2005 at D/20 (row [cylinder-re200-d-over-dp-15]). The target "
-        "here stays the uncorrected St, which the issue allows at 5 %."))),
+        "(corrected, the 25 D St is 0.1986). Resolution, the other suspect (St 0.208 at D/15, "
+        "0.2005 at D/20), measured at 10 D across (f3cadef): from D/20 to D/25 St falls 1.2 % "
+        "(0.2052 to 0.2028; crossings 0.2055 to 0.2030, 3.3 of their combined standard "
+        "errors), which scaled onto this run gives 0.198, inside the band, while Cd and the Cl "
+        "amplitude rise 8.2 % and 27 %, which scaled give 1.407 (above 1.40) and 0.729: D/20 "
+        "is not converged (test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_"
+        "10d), and D/25 at 20 D (about 3 h) is not measured. The target here stays the "
+        "uncorrected St, which the issue allows at 5 %."))),
     # The case's run continued from 6 s to 9 s: a window of ten cycles instead of four.
     pytest.param("cylinder-re200-9s",
                  (NO_SNAPSHOTS, "time.end=9.0", "metrics.analysis_window=[3.5,9.0]"),
@@ -298,7 +303,8 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "s window gave 0.2005. Cause: partly the 5 % blockage, measured with the case at 10 D "
         "across (see the case's row); corrected for it, this run's St is 0.1974. At 25 D "
         "across St is 0.2014 (row [cylinder-re200-width-25]): the wider domain did not remove "
-        "the excess at 4 %; resolution is the other suspect (see the case's row)."))),
+        "the excess at 4 %; resolution, the other suspect, lowers St 1.2 % from D/20 to D/25 "
+        "at 10 D across (see the case's row)."))),
     # The case 25 D across (blockage 4 %), the same D/20, scheme and window. Held to the bands
     # uncorrected. Predicted in 04dd2e5, before any 25 D result (a first run, at 7a45f3f, was
     # lost unfinished with its machine): St 0.1996 from the line through the 20 D and 10 D
@@ -320,7 +326,8 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "3.5-9 s), and the prediction was only 0.0004 inside the band, so this run cannot show "
         "whether the width would bring St in. Blockage may still explain the whole excess (the "
         "correction takes 1.4 % off St at 4 %, twice the 0.7 % excess: corrected, 0.1986); "
-        "resolution is the other suspect (St 0.208 at D/15, 0.2005 at D/20)."))),
+        "resolution is the other suspect (St 0.208 at D/15, 0.2005 at D/20; at 10 D across "
+        "St falls 1.2 % from D/20 to D/25: see the case's row)."))),
     # The case's run at D/15 until it moved to D/20, kept for the convergence in D/dp.
     pytest.param("cylinder-re200-d-over-dp-15", ("fluid.dp=0.006666666666666667", NO_SNAPSHOTS),
                  marks=pytest.mark.xfail(strict=True, reason=(
@@ -453,8 +460,29 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d(key):
     assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
 
 
+#: Why the D/20 Re 200 wake is not converged in Cd and Cl (measured at 10 D across).
+UNCONVERGED_RE200_CAUSE = (
+    "Suspected cause: the shed vortices are still damped at D/20. With h = 2 dp the kernel's "
+    "support radius is 0.2 D at D/20 and 0.16 D at D/25, and the scheme's own dissipation "
+    "(a Re 100 Taylor-Green vortex 20 particles across decays at 1.23 nu, "
+    "tests/test_taylor_green.py) lowers the effective Re; the lift grows with the vortices' "
+    "strength, and the drag with it. The D/25 run also sheds earlier (the raw lift's half "
+    "peak-to-peak over 2.5-3 s is 0.61 against 0.40). So D/20 is not converged in Cd and Cl, "
+    "though inside their bands at 20 D.")
+
+
 @pytest.mark.validate
-@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+@pytest.mark.parametrize("key", [
+    pytest.param("cd_mean", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured (10 D across, over 3.5-6 s): mean Cd 1.3364 at D/20 (74f5e5c, 2894 s) and "
+        "1.4461 at D/25 (clean f3cadef, 6486 s, 157,911 particles, 44,350 steps): a step of "
+        "+0.110 (+8.2 %), against the target of a quarter of the band's width (0.0575). "
+        "Predicted before the run: within a few per cent of D/20. " + UNCONVERGED_RE200_CAUSE))),
+    pytest.param("cl_amplitude", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured (as for cd_mean): Cl amplitude 0.5468 at D/20 and 0.6948 at D/25, a step of "
+        "+0.148 (+27 %), against the target of a quarter of the band's width (0.0625). "
+        "Predicted before the run: within a few per cent of D/20. " + UNCONVERGED_RE200_CAUSE))),
+    "strouhal"])
 def test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_10d(key):
     """The refinement from D/20 to D/25 (10 D across) moved the value by less than a quarter
     of its published band's width (Cd 0.0575, Cl amplitude 0.0625, St 0.0025). Necessary for
