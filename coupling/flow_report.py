@@ -300,10 +300,11 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
               "corrected St | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|"]
     previous = None
+    by_per_d = {}
     for per_d in sorted(runs):
         s = runs[per_d]
         b = next(iter(s["metrics"]["bodies"].values()))
-        values = {k: _finite(b.get(k)) for k in keys}
+        values = by_per_d[per_d] = {k: _finite(b.get(k)) for k in keys}
         cells = []
         for k in keys:
             cell = _num(values[k], ".4f")
@@ -319,12 +320,10 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
     case = load("cylinder-re200")
     finest, below = sorted(runs)[-1], sorted(runs)[-2]
     if case is not None and finest > 20 and below == 20:
-        fine = next(iter(runs[finest]["metrics"]["bodies"].values()))
-        base = next(iter(runs[20]["metrics"]["bodies"].values()))
         measured = case["metrics"]["bodies"]["cylinder"]
         scaled = []
         for k in keys:
-            ratio = _finite(fine.get(k)) / _finite(base.get(k))
+            ratio = by_per_d[finest][k] / by_per_d[20][k]
             value = _finite(measured.get(k)) * ratio
             scaled.append(f"{_LABELS[k]} {_finite(measured.get(k)):.4f} × {ratio:.4f} = "
                           f"{_band_mark(value, BANDS['cylinder-re200'][k])}")
