@@ -254,6 +254,61 @@ def test_cylinder_re100_production():
                     RE100)
 
 
+#: The Re 100 case (20 D across, the case's scheme, Verlet) at three D/dp, for its convergence
+#: in D/dp: the run of each (D/15 is the case's dp; D/10 and D/20 are rows of the speed table).
+RE100_RESOLUTION = {10: "cylinder-re100-d-over-dp-10-verlet", 15: "cylinder-re100",
+                    20: "cylinder-re100-d-over-dp-20-verlet"}
+#: How much a first-order error shrinks from the D/10-D/15 step to the D/15-D/20 step:
+#: (1/15 - 1/20) / (1/10 - 1/15); a second-order one shrinks to 0.35
+RE100_FIRST_ORDER_STEP_RATIO = 0.5
+
+
+def re100_resolution_run(per_d: int) -> dict:
+    if per_d == 15:
+        return run_case("cylinder-re100", VALIDATION_OUT / RE100_RESOLUTION[15], NO_SNAPSHOTS)
+    return run_case("cylinder-re100", VALIDATION_OUT / RE100_RESOLUTION[per_d],
+                    f"fluid.dp={0.1 / per_d}", "time.integrator=verlet", NO_SNAPSHOTS)
+
+
+# Set before the D/20 run (D/10 and D/15 are recorded: Cd 1.073, 1.363; Cl amplitude 0.093,
+# 0.281; St 0.178, 0.169). Predicted from the Re 200 runs at 10 D across, whose D/20-D/25 step
+# raised Cd 8.2 % and the Cl amplitude 27 % and lowered St 1.2 %: the boundary layer's
+# thickness scales as D / sqrt(Re), so Re 100 at D/15-D/20 resolves it about as Re 200 does at
+# D/21-D/28, and the Re 100 steps should be a little smaller: Cd +4 to +8 % (1.42-1.47, above
+# the band's 1.38), the Cl amplitude +15 to +30 % (0.32-0.36, about the band's top 0.34), St
+# -0.5 to -1.5 % (0.1665-0.168, inside). So the steps-shrink test is predicted to pass for all
+# three, the D/20 band test to fail in Cd (and perhaps Cl), and the quarter-band test to fail
+# in Cd and Cl and pass in St.
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re100_refinement_steps_shrink(key):
+    """Convergence in D/dp at Re 100 at the case's width (20 D): the change from D/15 to D/20
+    must be at most RE100_FIRST_ORDER_STEP_RATIO times the change from D/10 to D/15, as a
+    convergent error of first order or higher would be. D/10 barely sheds (Cl amplitude
+    0.093), so this checks only that the steps shrink."""
+    values = {per_d: body(re100_resolution_run(per_d))[key] for per_d in RE100_RESOLUTION}
+    coarse_step, fine_step = values[15] - values[10], values[20] - values[15]
+    assert abs(fine_step) <= RE100_FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re100_last_refinement_step_within_a_quarter_band(key):
+    """The refinement from D/15 (the case) to D/20 moved the value by less than a quarter of
+    its published band's width (Cd 0.0125, Cl amplitude 0.0225, St 0.00375): necessary for the
+    case's D/15 to be converged to that precision, not sufficient."""
+    fine_step = body(re100_resolution_run(20))[key] - body(re100_resolution_run(15))[key]
+    band = RE100[key]
+    assert abs(fine_step) < (band[1] - band[0]) / 4, fine_step
+
+
+@pytest.mark.validate
+def test_cylinder_re100_d_over_dp_20_in_band():
+    """The Re 100 case at D/20, the finest run here: mean Cd, Cl amplitude and St in their
+    published bands, with a clear shedding frequency."""
+    _check_shedding(re100_resolution_run(20), RE100)
+
+
 #: the Re 200 case 10 D across instead of 20 D (blockage 10 % instead of 5 %), and 25 D across
 #: (4 %), the cylinder on the domain's centre line as in the case
 NARROW_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,1.0]", "geometry.water_size=[2.4,1.0]",
@@ -579,6 +634,7 @@ NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
     # 0.123, St 0.169, peak quality 168; the same steps as Verlet at 2.5 times the wall time.
     (10, "symplectic", "case"),
     (15, "verlet", "case"),
+    (20, "verlet", "case"),
     pytest.param(10, "verlet", "cubic", marks=NO_SHEDDING_D10_CUBIC),
     pytest.param(10, "symplectic", "cubic", marks=pytest.mark.xfail(strict=True, reason=(
         "Measured at D/10 with Symplectic and the first scheme (commit 400ab44+dirty, 1177 s "
@@ -591,8 +647,8 @@ NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
 def test_cylinder_re100_speed_against_accuracy(per_d, integrator, scheme):
     """The runs of the speed-versus-accuracy table, with the case's scheme (Wendland C2,
     h = 2 dp, Lind shifting) and the first one (cubic spline, h = 1.3 dp, no shifting): each
-    must shed (a clear spectral peak). Wendland at D/20 would take about 1.8 h here ((20/15)³
-    the D/15 cost), cubic at D/40 about 8 h."""
+    must shed (a clear spectral peak). Wendland at D/20 takes about 1.7 h here (about (20/15)³
+    the D/15 cost), cubic at D/40 would take about 8 h."""
     if (per_d, integrator, scheme) == (15, "verlet", "case"):
         s = run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100", NO_SNAPSHOTS)
     else:
