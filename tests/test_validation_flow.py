@@ -15,7 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coupling.flow_report import BLOCKAGE_AGREEMENT, RE200_RESOLUTION_10D, corrected_coefficients
+from coupling.flow_report import (
+    BLOCKAGE_AGREEMENT,
+    RE100_RESOLUTION,
+    RE200_RESOLUTION_10D,
+    corrected_coefficients,
+)
 from coupling.force_analysis import blockage_corrected
 
 from .conftest import CASES, FIRST_SCHEME, REPO, sphfsi
@@ -254,10 +259,6 @@ def test_cylinder_re100_production():
                     RE100)
 
 
-#: The Re 100 case (20 D across, the case's scheme, Verlet) at three D/dp, for its convergence
-#: in D/dp: the run of each (D/15 is the case's dp; D/10 and D/20 are rows of the speed table).
-RE100_RESOLUTION = {10: "cylinder-re100-d-over-dp-10-verlet", 15: "cylinder-re100",
-                    20: "cylinder-re100-d-over-dp-20-verlet"}
 #: How much a first-order error shrinks from the D/10-D/15 step to the D/15-D/20 step:
 #: (1/15 - 1/20) / (1/10 - 1/15); a second-order one shrinks to 0.35
 RE100_FIRST_ORDER_STEP_RATIO = 0.5
@@ -274,8 +275,10 @@ def re100_resolution_run(per_d: int) -> dict:
 # 0.281; St 0.178, 0.169). Predicted from the Re 200 runs at 10 D across, whose D/20-D/25 step
 # raised Cd 8.2 % and the Cl amplitude 27 % and lowered St 1.2 %: the boundary layer's
 # thickness scales as D / sqrt(Re), so Re 100 at D/15-D/20 resolves it about as Re 200 does at
-# D/21-D/28, and the Re 100 steps should be a little smaller: Cd +4 to +8 % (1.42-1.47, above
-# the band's 1.38), the Cl amplitude +15 to +30 % (0.32-0.36, about the band's top 0.34), St
+# D/21-D/28, and the Re 100 steps should be about as large or a little smaller. The other
+# measure, the kernel's support against D (h = 2 dp), says they could be larger: Re 100's
+# D/15-D/20 is coarser than Re 200's D/20-D/25. Predicted: Cd +4 to +8 % (1.42-1.47, above the
+# band's 1.38), the Cl amplitude +15 to +30 % (0.32-0.36, about the band's top 0.34), St
 # -0.5 to -1.5 % (0.1665-0.168, inside). So the steps-shrink test is predicted to pass for all
 # three, the D/20 band test to fail in Cd (and perhaps Cl), and the quarter-band test to fail
 # in Cd and Cl and pass in St.
@@ -284,8 +287,10 @@ def re100_resolution_run(per_d: int) -> dict:
 def test_cylinder_re100_refinement_steps_shrink(key):
     """Convergence in D/dp at Re 100 at the case's width (20 D): the change from D/15 to D/20
     must be at most RE100_FIRST_ORDER_STEP_RATIO times the change from D/10 to D/15, as a
-    convergent error of first order or higher would be. D/10 barely sheds (Cl amplitude
-    0.093), so this checks only that the steps shrink."""
+    convergent error of first order or higher would be. Only the steps' sizes are compared,
+    not their signs. D/10 barely sheds (Cl amplitude 0.093, Cd 1.073), which makes this a weak
+    check for Cd and Cl: it fails only if D/20 Cd is above 1.508 or its Cl amplitude above
+    0.375. The quarter-band test below is the stronger one."""
     values = {per_d: body(re100_resolution_run(per_d))[key] for per_d in RE100_RESOLUTION}
     coarse_step, fine_step = values[15] - values[10], values[20] - values[15]
     assert abs(fine_step) <= RE100_FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
@@ -647,8 +652,8 @@ NO_SHEDDING_D10_CUBIC = pytest.mark.xfail(strict=True, reason=(
 def test_cylinder_re100_speed_against_accuracy(per_d, integrator, scheme):
     """The runs of the speed-versus-accuracy table, with the case's scheme (Wendland C2,
     h = 2 dp, Lind shifting) and the first one (cubic spline, h = 1.3 dp, no shifting): each
-    must shed (a clear spectral peak). Wendland at D/20 takes about 1.7 h here (about (20/15)³
-    the D/15 cost), cubic at D/40 would take about 8 h."""
+    must shed (a clear spectral peak). Wendland at D/20 would take about 1.8 h here (predicted
+    from (20/15)³ times the D/15 cost), cubic at D/40 about 8 h."""
     if (per_d, integrator, scheme) == (15, "verlet", "case"):
         s = run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100", NO_SNAPSHOTS)
     else:
