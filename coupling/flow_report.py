@@ -281,26 +281,17 @@ def blockage_section(lines: list[str], load, rev) -> None:
 _LABELS = {"cd_mean": "mean Cd", "cl_amplitude": "Cl amplitude", "strouhal": "St"}
 
 
-def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
-    """Re 200 at one width (10 D) and three D/dp: each refinement's change, and the case's St
-    scaled by the finest step's ratio (what the case would give at that D/dp, if the ratio
-    carries across widths)."""
-    runs = {per_d: load(name) for per_d, name in RE200_RESOLUTION_10D.items()}
+def convergence_table(lines: list[str], load, rev, runs_dir: Path,
+                      names: dict[int, str]) -> dict[int, dict[str, float]]:
+    """One run per D/dp (``names``), completed ones only, as table rows with each
+    refinement's change in brackets; returns their values by D/dp (empty, and no table,
+    below two runs)."""
+    runs = {per_d: load(name) for per_d, name in names.items()}
     runs = {per_d: s for per_d, s in runs.items()
             if s is not None and s.get("status") == "completed"}
     if len(runs) < 2:
-        return
-    keys = ("cd_mean", "cl_amplitude", "strouhal")
-    lines += ["### Re 200: convergence in D/dp at one width", "",
-              "The case 10 D across (β = 10 %, so that D/25 fits in about 1.6 h; the case's "
-              "20 D at D/25 would take about 3 h) at three D/dp, the same scheme and window. "
-              "Each row after the first gives, in brackets, the change from the row above; "
-              "the tests (tests/test_validation_flow.py) ask the D/20–D/25 change to be at "
-              "most 0.6 times the D/15–D/20 one (a first-order error's shrinking over these "
-              "steps) and under a quarter of the band's width (Cd 0.0575, Cl amplitude 0.0625, "
-              "St 0.0025). St is uncorrected; the corrected St uses the blockage correction of "
-              "the table above.", "",
-              "| D/dp | particles | mean Cd | Cl amplitude | St | St from crossings (cycles) | "
+        return {}
+    lines += ["| D/dp | particles | mean Cd | Cl amplitude | St | St from crossings (cycles) | "
               "corrected St | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|"]
     previous = None
@@ -308,25 +299,55 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
     for per_d in sorted(runs):
         s = runs[per_d]
         b = next(iter(s["metrics"]["bodies"].values()))
-        values = by_per_d[per_d] = {k: _finite(b.get(k)) for k in keys}
+        values = by_per_d[per_d] = {k: _finite(b.get(k)) for k in _LABELS}
         cells = []
-        for k in keys:
+        for k in _LABELS:
             cell = _num(values[k], ".4f")
             step = math.nan if previous is None else values[k] - previous[k]
             if math.isfinite(step):
                 cell += f" ({step:+.4f})"
             cells.append(cell)
         lines.append(f"| {dp_per_d(s):.0f} | {s['particles']['total']:,} | {' | '.join(cells)} | "
-                     f"{crossing_cell(s, runs_dir / RE200_RESOLUTION_10D[per_d])} | "
+                     f"{crossing_cell(s, runs_dir / names[per_d])} | "
                      f"{_num(corrected_coefficients(s)['strouhal'], '.4f')} | "
                      f"{s['wall_time_s']:.0f} s | {rev(s)} |")
         previous = values
+    return by_per_d
+
+
+def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
+    """Re 100 at the case's width and Re 200 at one width (10 D), each at three D/dp: each
+    refinement's change, and the Re 200 case's values scaled by the finest step's ratios (what
+    the case would give at that D/dp, if the ratios carry across widths)."""
+    intro = ("Each row after the first gives, in brackets, the change from the row above. St "
+             "is uncorrected; the corrected St uses the blockage correction of the table "
+             "above.")
+    table: list[str] = []
+    if convergence_table(table, load, rev, runs_dir, RE100_RESOLUTION):
+        lines += ["### Re 100: convergence in D/dp at the case's width", "",
+                  "The case (20 D across, β = 5 %) at three D/dp, the same scheme, integrator "
+                  "and window. The tests (tests/test_validation_flow.py) ask the D/15–D/20 "
+                  "change to be at most 0.5 times the D/10–D/15 one (a first-order error's "
+                  "shrinking over these steps) and under a quarter of the band's width (Cd "
+                  "0.0125, Cl amplitude 0.0225, St 0.00375), and D/20 to be inside the bands "
+                  f"(Cd 1.33–1.38, Cl amplitude 0.25–0.34, St 0.160–0.175). {intro}", "",
+                  *table, ""]
+    table = []
+    by_per_d = convergence_table(table, load, rev, runs_dir, RE200_RESOLUTION_10D)
+    if not by_per_d:
+        return
+    lines += ["### Re 200: convergence in D/dp at one width", "",
+              "The case 10 D across (β = 10 %, so that D/25 fits in about 1.6 h; the case's "
+              "20 D at D/25 would take about 3 h) at three D/dp, the same scheme and window. "
+              "The tests ask the D/20–D/25 change to be at most 0.6 times the D/15–D/20 one "
+              "and under a quarter of the band's width (Cd 0.0575, Cl amplitude 0.0625, "
+              f"St 0.0025). {intro}", "", *table]
     case = load("cylinder-re200")
-    finest, below = sorted(runs)[-1], sorted(runs)[-2]
+    finest, below = sorted(by_per_d)[-1], sorted(by_per_d)[-2]
     if case is not None and finest > 20 and below == 20:
         measured = case["metrics"]["bodies"]["cylinder"]
         scaled = []
-        for k in keys:
+        for k in _LABELS:
             ratio = by_per_d[finest][k] / by_per_d[20][k]
             value = _finite(measured.get(k)) * ratio
             scaled.append(f"{_LABELS[k]} {_finite(measured.get(k)):.4f} × {ratio:.4f} = "

@@ -551,3 +551,32 @@ def test_corrected_coefficients_of_a_run_and_the_runs_it_refuses():
         corrected_coefficients(summary("cylinder-re200", "bodies.cylinder.shape=cylinder-bar",
                                        "bodies.cylinder.bar_length=0.3",
                                        "bodies.cylinder.bar_thickness=0.02"))
+
+
+def test_convergence_table_gives_each_refinement_step_and_skips_unfinished_runs(tmp_path):
+    """The report's convergence rows: the change from the coarser row in brackets, a run that
+    did not complete left out, and no table at all below two completed runs."""
+    from coupling.config import load_case
+    from coupling.flow_report import convergence_table
+
+    from .conftest import CASES
+
+    def run(dp: float, cd: float, status: str = "completed") -> dict:
+        return {"status": status, "wall_time_s": 100.0, "particles": {"total": 1000},
+                "config": load_case(CASES / "cylinder-re100", [f"fluid.dp={dp}"]).to_dict(),
+                "metrics": {"inflow_speed_m_s": 1.0, "bodies": {"cylinder": {
+                    "cd_mean": cd, "cl_amplitude": 0.25, "strouhal": 0.17,
+                    "analysis_window_s": [3.5, 6.0], "strouhal_zero_crossing": 0.17,
+                    "strouhal_standard_error": 0.001, "shedding_cycles": 4}}}}
+
+    runs = {"a": run(0.01, 1.0), "b": run(0.1 / 15, 1.25), "c": run(0.005, 9.0, "failed")}
+    lines: list[str] = []
+    values = convergence_table(lines, runs.get, lambda s: "rev", tmp_path,
+                               {10: "a", 15: "b", 20: "c"})
+    assert sorted(values) == [10, 15]
+    assert values[15]["cd_mean"] == 1.25
+    rows = [line for line in lines if line.startswith("| 1")]
+    assert [row.split(" | ")[2] for row in rows] == ["1.0000", "1.2500 (+0.2500)"]
+    empty: list[str] = []
+    assert convergence_table(empty, runs.get, str, tmp_path, {15: "b", 20: "c"}) == {}
+    assert empty == []
