@@ -352,10 +352,19 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
             value = _finite(measured.get(k)) * ratio
             scaled.append(f"{_LABELS[k]} {_finite(measured.get(k)):.4f} × {ratio:.4f} = "
                           f"{_band_mark(value, BANDS['cylinder-re200'][k])}")
+        check = "the St ratio of D/15 over D/20 is tested across the widths"
+        coarse = load("cylinder-re200-d-over-dp-15")
+        if 15 in by_per_d and coarse is not None:
+            at_20d = (_finite(coarse["metrics"]["bodies"]["cylinder"].get("strouhal"))
+                      / _finite(measured.get("strouhal")))
+            check = (f"its one check, the spectral St ratio of D/15 over D/20, is "
+                     f"{by_per_d[15]['strouhal'] / by_per_d[20]['strouhal']:.4f} at 10 D and "
+                     f"{at_20d:.4f} at 20 D, tested to agree within 0.5 %; the crossings' "
+                     f"ratios follow from the tables above")
         lines += ["", f"Scaled by the 10 D runs' D/{finest} over D/20 ratios, the case (20 D, "
                   f"D/20) would read: {'; '.join(scaled)}, if the ratios carry over to 20 D "
-                  f"(not measured at D/{finest}; the St ratio of D/15 over D/20 is tested across "
-                  f"the widths). Bands: Cd 1.17–1.40, Cl amplitude 0.50–0.75, St 0.19–0.20."]
+                  f"(not measured at D/{finest}; {check}). Bands: Cd 1.17–1.40, Cl amplitude "
+                  f"0.50–0.75, St 0.19–0.20."]
     lines.append("")
 
 

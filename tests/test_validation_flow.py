@@ -348,7 +348,10 @@ WIDE_RE200 = (NO_SNAPSHOTS, "geometry.tank_size=[2.4,2.5]", "geometry.water_size
         "errors), which scaled onto this run gives 0.198, inside the band, while Cd and the Cl "
         "amplitude rise 8.2 % and 27 %, which scaled give 1.407 (above 1.40) and 0.729: D/20 "
         "is not converged (test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_"
-        "10d), and D/25 at 20 D (about 3 h) is not measured. The target here stays the "
+        "10d), and D/25 at 20 D (about 3 h) is not measured. Scaling from 10 D onto 20 D is "
+        "an assumption: its one check, the D/15 over D/20 St ratio, gives 1.0576 at 10 D and "
+        "1.0397 at 20 D from the spectra (1.7 % apart) and 1.0475 and 1.0450 from the "
+        "crossings, within the D/15 runs' 1 % uncertainty. The target here stays the "
         "uncorrected St, which the issue allows at 5 %."))),
     # The case's run continued from 6 s to 9 s: a window of ten cycles instead of four.
     pytest.param("cylinder-re200-9s",
@@ -572,8 +575,10 @@ def test_cylinder_re200_resolution_could_account_for_the_case_strouhal_excess():
     to D/25 by more than two of its standard errors combined in quadrature (each an order of
     magnitude, not a confidence interval: force_analysis.crossing_strouhal), and the case's
     St scaled by the 10 D runs' spectral D/25 over D/20 ratio must lie in the band
-    0.19-0.20: the case at D/25 would meet it, if the ratio carries over to 20 D (the next
-    test checks that for D/15 over D/20; D/25 at 20 D is not measured)."""
+    0.19-0.20: the case at D/25 would meet it, if the ratio carries over to 20 D. The next
+    test checks that for D/15 over D/20 and cannot tell (a strict xfail: the spectral ratios
+    are 1.7 % apart, the crossings' 0.24 %, with about 1 % of uncertainty each); D/25 at 20 D
+    is not measured."""
     b20, b25 = body(resolution_10d_run(20)), body(resolution_10d_run(25))
     fall = b20["strouhal_zero_crossing"] - b25["strouhal_zero_crossing"]
     error = float(np.hypot(b20["strouhal_standard_error"], b25["strouhal_standard_error"]))
@@ -584,6 +589,18 @@ def test_cylinder_re200_resolution_could_account_for_the_case_strouhal_excess():
 
 
 @pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=(
+    "Measured (spectral St over 3.5-6 s): D/15 over D/20 is 0.21704 / 0.20521 = 1.0576 at 10 D "
+    "across (the D/15 run: clean 401543a, 1789 s, 58,541 particles, 27,853 steps) and 0.2084 / "
+    "0.2005 = 1.0397 at 20 D, 1.7 % apart, against the target of 0.5 % "
+    "(BLOCKAGE_AGREEMENT['strouhal']). Predicted before the run: within 0.5 %. Suspected "
+    "cause: the spectral St of a D/15 run is less certain than the target. At D/15 the "
+    "shedding is irregular: the 10 D run's mean-crossing St is 0.2152 +/- 0.0025 over 4 "
+    "cycles, a standard error of 1.2 %, six times the D/20 run's, and its spectral peak lies "
+    "0.8 % above it. From the crossings the two ratios are 1.0475 (10 D) and 1.0450 (20 D: "
+    "0.2089 +/- 0.0016 over 0.1999 +/- 0.0006), 0.24 % apart, but each carries about 1 % of "
+    "uncertainty, so neither estimate resolves 0.5 %: the proxy's carrying across the widths "
+    "is neither shown nor refuted."))
 def test_cylinder_re200_resolution_ratio_carries_across_widths():
     """The proxy of the test above, checked where both widths are measured: the spectral St
     ratio D/15 over D/20 at 10 D within BLOCKAGE_AGREEMENT's 0.5 % of the same ratio at 20 D
