@@ -305,6 +305,16 @@ class BodySection:
         0.0, "Speed of the force coefficients; 0 uses the mean inflow speed U.", unit="m/s",
         minimum=0.0,
     )
+    strip_axis: str = option(
+        "x", "Axis along which `strip_edges` cut the body into strips: `x`, `y`, or `z` (3D: "
+        "the pier's sectional load against depth).", choices=("x", "y", "z"))
+    strip_edges: tuple[float, ...] = option(
+        [], "Edges along `strip_axis` (increasing, at least two) of strips whose force "
+        "(pressure + viscous; N, N/m in 2D) is written at each force sample, as the same "
+        "interval mean as `forces_<body>.csv`, to `output/forces_<body>_strips.csv`: columns "
+        "t, s0_Fx, s0_Fy (, s0_Fz), s1_Fx, ... A body particle belongs to the strip holding "
+        "its initial position, one outside the edges to none. Empty writes no file and costs "
+        "nothing.", unit="m")
     motion: str = option(
         "none", "Prescribed motion: `none` (fixed, or moved by the coupling), `oscillation` "
         "(d = A r(t) sin(2 pi t / T), r a (1 - cos)/2 ramp over motion_ramp_time).",
@@ -879,11 +889,26 @@ def check_flow(cfg: CaseConfig) -> None:
             raise ConfigError(
                 f"Key 'bodies.{name}.motion' has value {body.motion!r}, but {name!r} is the "
                 "coupled structure, whose motion the coupling sets: use motion = 'none'.")
+        if body.strip_edges:
+            _check_strips(cfg, name, body)
         if body.moment_point and len(body.moment_point) != cfg.dim:
             raise ConfigError(
                 f"Key 'bodies.{name}.moment_point' has value {list(body.moment_point)}; it must "
                 f"have {cfg.dim} entries or be empty."
             )
+
+
+def _check_strips(cfg: CaseConfig, name: str, body: BodySection) -> None:
+    """Strip edges: at least two, increasing, along an axis the case has."""
+    edges = list(body.strip_edges)
+    if len(edges) < 2 or any(hi <= lo for lo, hi in zip(edges, edges[1:], strict=False)):
+        raise ConfigError(
+            f"Key 'bodies.{name}.strip_edges' has value {edges}; it must hold at least two "
+            "strictly increasing positions (m), the edges of one strip or more, or be empty.")
+    if "xyz".index(body.strip_axis) >= cfg.dim:
+        raise ConfigError(
+            f"Key 'bodies.{name}.strip_axis' has value {body.strip_axis!r} in a {cfg.dim}D "
+            f"case; it must be one of {list('xyz'[: cfg.dim])}.")
 
 
 def _check_cylinder_bar(cfg: CaseConfig, name: str, body: BodySection) -> None:

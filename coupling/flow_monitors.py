@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import h5py
@@ -79,6 +80,47 @@ def moment_point(cfg: CaseConfig, body) -> np.ndarray:
     return np.array([body.center[0], body.center[1], 0.0])
 
 
+class StripForces:
+    """One body's force in strips along an axis (``bodies.<name>.strip_edges``): each strip's
+    pressure + viscous force as the interval mean over the steps since the last sample, the
+    same mean as the body's row of ``forces_<body>.csv``, written to
+    ``forces_<body>_strips.csv``. A particle's strip is fixed by its initial position, so that
+    a strip's particles stay the same on a body the coupling moves."""
+
+    def __init__(self, sim: Simulation, body_id: int, axis: int, edges: list[float],
+                 path: Path, resume_time: float | None) -> None:
+        self.body_id = body_id
+        self.count = len(edges) - 1
+        self.dim = sim.dim
+        where = sim.particles.position[sim.body_members(body_id), axis]
+        strip = np.searchsorted(np.asarray(edges, dtype=float), where, side="right") - 1
+        # Particles outside the edges go to an overflow strip that is never written.
+        self.strip = np.where((strip >= 0) & (strip < self.count), strip, self.count)
+        columns = ["t"] + [f"s{k}_F{a}" for k in range(self.count) for a in "xyz"[: self.dim]]
+        self.series = CsvSeries(path, columns, resume_time=resume_time)
+        self._sum = np.zeros((self.count, self.dim))
+        self._weight = 0.0
+
+    def totals(self, force: np.ndarray) -> np.ndarray:
+        """(strips, dim): the sum of the per-member ``force`` in each strip."""
+        out = np.empty((self.count + 1, self.dim))
+        for c in range(self.dim):
+            out[:, c] = np.bincount(self.strip, weights=force[:, c], minlength=self.count + 1)
+        return out[: self.count]
+
+    def accumulate(self, dt: float, force: np.ndarray) -> None:
+        self._sum += dt * self.totals(force)
+        self._weight += dt
+
+    def sample(self, t: float, instant: Callable[[], np.ndarray]) -> None:
+        """Write the mean since the last sample (when no step was summed, that of
+        ``instant()``, the per-member force now), and start a new interval."""
+        mean = self._sum / self._weight if self._weight > 0.0 else self.totals(instant())
+        self.series.append([t, *mean.ravel()])
+        self._sum[:] = 0.0
+        self._weight = 0.0
+
+
 class FlowMonitor(Monitor):
     """Flow past bodies: forces, coefficients, Strouhal number, mass flux, surface data."""
 
@@ -108,6 +150,11 @@ class FlowMonitor(Monitor):
                                   resume_time=resume_time)
             ob = sim.open_boundaries
             self._flux_last = (sim.time, ob.mass_in, ob.mass_out)
+        self.strips = {
+            i: StripForces(sim, i, "xyz".index(body.strip_axis), list(body.strip_edges),
+                           out_dir / f"forces_{name}_strips.csv", resume_time)
+            for i, (name, body) in enumerate(cfg.bodies) if body.strip_edges
+        }
         self.history = None
         if cfg.coupled and cfg.coupling.mode == "one-way" and cfg.structure.model == "elastic":
             body_id, name, _ = cfg.coupled_body
@@ -144,9 +191,22 @@ class FlowMonitor(Monitor):
                 (self.history.first if first else self.history.on_step)(sim, force)
         return on_body
 
+    def _per_particle(self, sim: Simulation):
+        """The per-particle hook of a step: the interface history's and the strips'."""
+        record = self._record(sim)
+        if not self.strips:
+            return record
+
+        def on_body(i, members, force):
+            if record is not None:
+                record(i, members, force)
+            if i in self.strips:
+                self.strips[i].accumulate(sim.last_dt, force)
+        return on_body
+
     def on_step(self, sim: Simulation) -> None:
         if self.cfg.bodies:
-            self._sum += sim.last_dt * self._loads(self._record(sim))
+            self._sum += sim.last_dt * self._loads(self._per_particle(sim))
             self._weight += sim.last_dt
 
     def start(self, sim: Simulation) -> None:
@@ -164,6 +224,8 @@ class FlowMonitor(Monitor):
                 q = 0.5 * self.cfg.fluid.rho0 * speed * speed * area
                 fx, fy = loads[i, 0], loads[i, 1]
                 self.series[name].append([sim.time, *loads[i], fx / q, fy / q])
+            for i, strips in self.strips.items():
+                strips.sample(sim.time, lambda i=i: np.add(*self.forces.particle_forces(i)[1:]))
         if self.flux is not None:
             ob = sim.open_boundaries
             t0, m_in0, m_out0 = self._flux_last
@@ -206,6 +268,8 @@ class FlowMonitor(Monitor):
         super().close()
         for series in self.series.values():
             series.close()
+        for strips in self.strips.values():
+            strips.series.close()
         if self.flux is not None:
             self.flux.close()
 

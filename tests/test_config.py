@@ -95,3 +95,27 @@ def test_readme_key_reference_is_current():
     from .conftest import REPO
 
     assert key_reference() in (REPO / "README.md").read_text()
+
+
+@pytest.mark.parametrize(("sets", "fragments"), [
+    (["bodies.cylinder.strip_edges=[1.0]"], ["'bodies.cylinder.strip_edges'", "[1.0]",
+                                              "at least two", "increasing"]),
+    (["bodies.cylinder.strip_edges=[0.9,1.1,1.0]"], ["'bodies.cylinder.strip_edges'",
+                                                     "[0.9, 1.1, 1.0]", "increasing"]),
+    (["bodies.cylinder.strip_axis=z", "bodies.cylinder.strip_edges=[0.0,0.1]"],
+     ["'bodies.cylinder.strip_axis'", "'z'", "2D", "['x', 'y']"]),
+    (["bodies.cylinder.strip_axis=r"], ["'bodies.cylinder.strip_axis'", "'r'", "'x'"]),
+])
+def test_bad_strips_are_named(sets, fragments):
+    with pytest.raises(ConfigError) as info:
+        load_case(CASES / "cylinder-re20", sets)
+    message = str(info.value)
+    for fragment in fragments:
+        assert fragment in message, message
+
+
+def test_strips_load():
+    cfg = load_case(CASES / "cylinder-re20", ["bodies.cylinder.strip_axis=y",
+                                              "bodies.cylinder.strip_edges=[0.9,1.0,1.1]"])
+    body = dict(cfg.bodies)["cylinder"]
+    assert (body.strip_axis, body.strip_edges) == ("y", (0.9, 1.0, 1.1))

@@ -201,12 +201,51 @@ def test_dfg_convergence_runs(per_d, scheme):
 
 
 # ------------------------------------------------------------------------ 2D cylinders
+#: Strips across the Re 20 cylinder (centre y = 1.0, D = 0.1): below, on and above the centre
+#: line (the middle strip, dp/2 wide at D/8, holds the particles on it).
+RE20_COARSE_STRIPS = (0.9, 0.996875, 1.003125, 1.1)
+
+
 @pytest.fixture(scope="module")
-def cylinder_re20_coarse(tmp_path_factory):
-    """D/8 in the production domain, 2.5 s."""
-    return run_case("cylinder-re20", tmp_path_factory.mktemp("c20") / "c20", "fluid.dp=0.0125",
-                    "time.end=2.5", "metrics.analysis_window=[2.0,2.5]",
-                    "output.snapshots=false")
+def cylinder_re20_coarse_dir(tmp_path_factory):
+    """D/8 in the production domain, 2.5 s, with the body's force in strips across the flow
+    (they change no numerics)."""
+    out = tmp_path_factory.mktemp("c20") / "c20"
+    run_case("cylinder-re20", out, "fluid.dp=0.0125", "time.end=2.5",
+             "metrics.analysis_window=[2.0,2.5]", "output.snapshots=false",
+             "bodies.cylinder.strip_axis=y",
+             f"bodies.cylinder.strip_edges=[{','.join(map(str, RE20_COARSE_STRIPS))}]")
+    return out
+
+
+@pytest.fixture(scope="module")
+def cylinder_re20_coarse(cylinder_re20_coarse_dir):
+    return json.loads((cylinder_re20_coarse_dir / "summary.json").read_text())
+
+
+def test_cylinder_re20_coarse_strips_add_up_to_the_body_and_mirror(cylinder_re20_coarse_dir):
+    """forces_cylinder_strips.csv: every row's strips add up to the body's force of the same
+    row of forces_cylinder.csv (each body particle lies in one strip), and over the steady,
+    symmetric window the halves above and below the centre line mirror each other: equal
+    drag (within 5 % of the body's) and opposite lift (within 0.05 q D, the bound of the
+    body's mean Cl), each half pulled outward, towards its low-pressure side (potential flow:
+    5/3 q D; viscous at Re 20 less, so here at least 0.1 q D)."""
+    def read(name):
+        return np.genfromtxt(cylinder_re20_coarse_dir / name, delimiter=",", names=True)
+
+    body_force, strips = read("forces_cylinder.csv"), read("forces_cylinder_strips.csv")
+    np.testing.assert_array_equal(strips["t"], body_force["t"])
+    for a in "xy":
+        total = sum(strips[f"s{k}_F{a}"] for k in range(3))
+        np.testing.assert_allclose(total, body_force[f"F{a}"], rtol=1e-9,
+                                   atol=1e-12 * np.abs(body_force["Fx"]).max())
+    window = (strips["t"] > 2.0) & (strips["t"] <= 2.5)
+    mean = {col: strips[col][window].mean() for col in strips.dtype.names}
+    drag = body_force["Fx"][window].mean()
+    q_d = drag / body_force["Cd"][window].mean()
+    assert abs(mean["s0_Fx"] - mean["s2_Fx"]) < 0.05 * drag, mean
+    assert abs(mean["s0_Fy"] + mean["s2_Fy"]) < 0.05 * q_d, mean
+    assert mean["s2_Fy"] > 0.1 * q_d and mean["s0_Fy"] < -0.1 * q_d, (mean, q_d)
 
 
 @pytest.mark.xfail(strict=True, reason=(
