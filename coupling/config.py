@@ -313,7 +313,8 @@ class BodySection:
         "(pressure + viscous; N, N/m in 2D) is written at each force sample, as the same "
         "interval mean as `forces_<body>.csv`, to `output/forces_<body>_strips.csv`: columns "
         "t, s0_Fx, s0_Fy (, s0_Fz), s1_Fx, ... A body particle belongs to the strip holding "
-        "its initial position, one outside the edges to none. Empty writes no file and costs "
+        "its position at the start of the run (or of its resume), one outside the edges to "
+        "none. Empty writes no file and costs "
         "nothing.", unit="m")
     motion: str = option(
         "none", "Prescribed motion: `none` (fixed, or moved by the coupling), `oscillation` "

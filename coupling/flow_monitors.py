@@ -84,12 +84,12 @@ class StripForces:
     """One body's force in strips along an axis (``bodies.<name>.strip_edges``): each strip's
     pressure + viscous force as the interval mean over the steps since the last sample, the
     same mean as the body's row of ``forces_<body>.csv``, written to
-    ``forces_<body>_strips.csv``. A particle's strip is fixed by its initial position, so that
-    a strip's particles stay the same on a body the coupling moves."""
+    ``forces_<body>_strips.csv``. A particle's strip is fixed by its position when the run (or
+    its resume) starts, so that a strip's particles stay the same on a body the coupling
+    moves."""
 
     def __init__(self, sim: Simulation, body_id: int, axis: int, edges: list[float],
                  path: Path, resume_time: float | None) -> None:
-        self.body_id = body_id
         self.count = len(edges) - 1
         self.dim = sim.dim
         where = sim.particles.position[sim.body_members(body_id), axis]
