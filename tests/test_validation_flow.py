@@ -321,6 +321,23 @@ def re100_resolution_run(per_d: int) -> dict:
 # -0.5 to -1.5 % (0.1665-0.168, inside). So the steps-shrink test is predicted to pass for all
 # three, the D/20 band test to fail in Cd (and perhaps Cl), and the quarter-band test to fail
 # in Cd and Cl and pass in St.
+#: Why the Re 100 case's D/15 is not converged in Cd and Cl (measured at D/20).
+RE100_UNCONVERGED_CAUSE = (
+    "Suspected cause, as at Re 200 (UNCONVERGED_RE200_CAUSE): the shed vortices are still "
+    "damped at D/15, where the kernel's support radius (h = 2 dp) is 0.27 D, 0.2 D at D/20; "
+    "the scheme's own dissipation lowers the effective Re, and the lift and drag rise as it "
+    "is refined. At D/20 Cd and the Cl amplitude lie above the bands' tops: the bands are for "
+    "an unbounded stream, and corrected for the case's 5 % blockage D/20 gives Cd 1.354 and "
+    "Cl amplitude 0.343, but that correction of Cd and Cl did not hold between the Re 200 "
+    "widths (docs/validation.md, Blockage), so the case's D/15 pass in Cd and Cl is not a "
+    "converged one.")
+RE100_D20_MEASURED = (
+    "Measured at D/20 (docs/runs/cylinder-re100-d-over-dp-20-verlet, clean 80e9aff, 7415 s, "
+    "202,965 particles, 34,342 steps; over 3.5-6 s): mean Cd 1.4102, Cl amplitude 0.3570, St "
+    "0.1681 (crossings 0.1679 +/- 0.0008, 3 cycles), against 1.3633, 0.2805, 0.1691 at D/15 "
+    "(the case). ")
+
+
 @pytest.mark.validate
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
 def test_cylinder_re100_refinement_steps_shrink(key):
@@ -336,7 +353,15 @@ def test_cylinder_re100_refinement_steps_shrink(key):
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+@pytest.mark.parametrize("key", [
+    pytest.param("cd_mean", marks=pytest.mark.xfail(strict=True, reason=(
+        RE100_D20_MEASURED + "The Cd step is +0.0468 (+3.4 %), against the target of a "
+        "quarter of the band's width (0.0125). Predicted before the run: +4 to +8 %. "
+        + RE100_UNCONVERGED_CAUSE))),
+    pytest.param("cl_amplitude", marks=pytest.mark.xfail(strict=True, reason=(
+        RE100_D20_MEASURED + "The Cl amplitude's step is +0.0766 (+27 %), against the target "
+        "of 0.0225. Predicted before the run: +15 to +30 %. " + RE100_UNCONVERGED_CAUSE))),
+    "strouhal"])
 def test_cylinder_re100_last_refinement_step_within_a_quarter_band(key):
     """The refinement from D/15 (the case) to D/20 moved the value by less than a quarter of
     its published band's width (Cd 0.0125, Cl amplitude 0.0225, St 0.00375): necessary for the
@@ -347,6 +372,11 @@ def test_cylinder_re100_last_refinement_step_within_a_quarter_band(key):
 
 
 @pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=(
+    RE100_D20_MEASURED + "Target: each in its published band (Cd 1.33-1.38, Cl amplitude "
+    "0.25-0.34, St 0.160-0.175): St is inside, Cd is 0.030 above the band and the Cl "
+    "amplitude 0.017 above it. Predicted before the run: Cd above (1.42-1.47), Cl about the "
+    "top (0.32-0.36), St inside. " + RE100_UNCONVERGED_CAUSE))
 def test_cylinder_re100_d_over_dp_20_in_band():
     """The Re 100 case at D/20, the finest run here: mean Cd, Cl amplitude and St in their
     published bands, with a clear shedding frequency."""
