@@ -310,17 +310,6 @@ def re100_resolution_run(per_d: int) -> dict:
                     f"fluid.dp={0.1 / per_d}", "time.integrator=verlet", NO_SNAPSHOTS)
 
 
-# Set before the D/20 run (D/10 and D/15 are recorded: Cd 1.073, 1.363; Cl amplitude 0.093,
-# 0.281; St 0.178, 0.169). Predicted from the Re 200 runs at 10 D across, whose D/20-D/25 step
-# raised Cd 8.2 % and the Cl amplitude 27 % and lowered St 1.2 %: the boundary layer's
-# thickness scales as D / sqrt(Re), so Re 100 at D/15-D/20 resolves it about as Re 200 does at
-# D/21-D/28, and the Re 100 steps should be about as large or a little smaller. The other
-# measure, the kernel's support against D (h = 2 dp), says they could be larger: Re 100's
-# D/15-D/20 is coarser than Re 200's D/20-D/25. Predicted: Cd +4 to +8 % (1.42-1.47, above the
-# band's 1.38), the Cl amplitude +15 to +30 % (0.32-0.36, about the band's top 0.34), St
-# -0.5 to -1.5 % (0.1665-0.168, inside). So the steps-shrink test is predicted to pass for all
-# three, the D/20 band test to fail in Cd (and perhaps Cl), and the quarter-band test to fail
-# in Cd and Cl and pass in St.
 #: Why the Re 100 case's D/15 is not converged in Cd and Cl (measured at D/20).
 RE100_UNCONVERGED_CAUSE = (
     "Suspected cause, as at Re 200 (UNCONVERGED_RE200_CAUSE): the shed vortices are still "
@@ -338,6 +327,17 @@ RE100_D20_MEASURED = (
     "(the case). ")
 
 
+# Set before the D/20 run (D/10 and D/15 are recorded: Cd 1.073, 1.363; Cl amplitude 0.093,
+# 0.281; St 0.178, 0.169). Predicted from the Re 200 runs at 10 D across, whose D/20-D/25 step
+# raised Cd 8.2 % and the Cl amplitude 27 % and lowered St 1.2 %: the boundary layer's
+# thickness scales as D / sqrt(Re), so Re 100 at D/15-D/20 resolves it about as Re 200 does at
+# D/21-D/28, and the Re 100 steps should be about as large or a little smaller. The other
+# measure, the kernel's support against D (h = 2 dp), says they could be larger: Re 100's
+# D/15-D/20 is coarser than Re 200's D/20-D/25. Predicted: Cd +4 to +8 % (1.42-1.47, above the
+# band's 1.38), the Cl amplitude +15 to +30 % (0.32-0.36, about the band's top 0.34), St
+# -0.5 to -1.5 % (0.1665-0.168, inside). So the steps-shrink test is predicted to pass for all
+# three, the D/20 band test to fail in Cd (and perhaps Cl), and the quarter-band test to fail
+# in Cd and Cl and pass in St.
 @pytest.mark.validate
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
 def test_cylinder_re100_refinement_steps_shrink(key):
