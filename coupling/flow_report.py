@@ -34,6 +34,9 @@ CASE_VARIANT_RUNS = {"cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder
 #: (D/15 is the case's run; D/10 and D/20 are also rows of the speed table)
 RE100_RESOLUTION = {10: "cylinder-re100-d-over-dp-10-verlet", 15: "cylinder-re100",
                     20: "cylinder-re100-d-over-dp-20-verlet"}
+#: the DFG 2D-1 case (its scheme) at three D/dp, for its convergence in D/dp (D/20 is the
+#: case's run)
+DFG_RESOLUTION = {10: "dfg-2d-1-d-over-dp-10", 20: "dfg-2d-1", 40: "dfg-2d-1-d-over-dp-40"}
 #: the Re 200 case 10 D across at three D/dp, for its convergence at one width
 RE200_RESOLUTION_10D = {15: "cylinder-re200-blockage-10-d-over-dp-15",
                         20: "cylinder-re200-blockage-10",

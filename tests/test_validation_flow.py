@@ -17,6 +17,7 @@ import pytest
 
 from coupling.flow_report import (
     BLOCKAGE_AGREEMENT,
+    DFG_RESOLUTION,
     RE100_RESOLUTION,
     RE200_RESOLUTION_10D,
     corrected_coefficients,
@@ -188,16 +189,60 @@ def test_dfg_first_scheme():
     assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
 
+def dfg_dp(per_d: int) -> float:
+    """D/dp must divide the channel height: 0.41/dp = 4.1·D/dp particles, rounded to the
+    lattice."""
+    return 0.41 / round(4.1 * per_d)
+
+
+def dfg_resolution_run(per_d: int) -> dict:
+    if per_d == 20:
+        return run_case("dfg-2d-1", VALIDATION_OUT / DFG_RESOLUTION[20], NO_SNAPSHOTS)
+    return run_case("dfg-2d-1", VALIDATION_OUT / DFG_RESOLUTION[per_d],
+                    f"fluid.dp={dfg_dp(per_d)}", NO_SNAPSHOTS)
+
+
 @pytest.mark.validate
 @pytest.mark.parametrize("per_d, scheme", [(10, "case"), (40, "case"), (10, "cubic")])
 def test_dfg_convergence_runs(per_d, scheme):
-    """The DFG case at D/10 and D/40 for the convergence rows of docs/validation.md (D/dp must
-    divide the channel height: 0.41/dp = 4.1·D/dp particles, rounded to the lattice)."""
-    dp = 0.41 / round(4.1 * per_d)
-    suffix, sets = ("", ()) if scheme == "case" else ("-cubic", FIRST_SCHEME)
-    s = run_case("dfg-2d-1", VALIDATION_OUT / f"dfg-2d-1-d-over-dp-{per_d}{suffix}",
-                 f"fluid.dp={dp}", NO_SNAPSHOTS, *sets)
+    """The DFG case at D/10 and D/40 for the convergence rows of docs/validation.md: the
+    open boundaries' mass-flux imbalance under 2 % at each."""
+    if scheme == "case":
+        s = dfg_resolution_run(per_d)
+    else:
+        s = run_case("dfg-2d-1", VALIDATION_OUT / f"dfg-2d-1-d-over-dp-{per_d}-cubic",
+                     f"fluid.dp={dfg_dp(per_d)}", NO_SNAPSHOTS, *FIRST_SCHEME)
     assert abs(s["metrics"]["mass_flux"]["imbalance_rel"]) < 0.02
+
+
+#: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
+#: (1/20 - 1/40) / (1/10 - 1/20); a second-order one shrinks to 0.25
+DFG_FIRST_ORDER_STEP_RATIO = 0.5
+
+
+# Set before the D/40 run (D/10 and D/20 are recorded: cD 5.380 and 5.451, -3.6 % and -2.3 %;
+# the same scheme without shifting gave 5.229 at D/20, so the shifting raises cD by about 0.22
+# there). If the D/10-D/20 step (+0.072) is a first-order error's, D/40 gives 5.487 (-1.7 %)
+# and the converged value is about 5.52 (-1.0 %); the shifting's share of cD and the kernel's
+# smoothing of the no-slip layer both shrink with dp but pull cD in opposite directions, so the
+# step could also be smaller than first order predicts. Predicted: cD 5.46-5.52 at D/40 (within
+# 3 %, nearer 5.58 than D/20), a step of +0.01 to +0.07 (at most half the last one: the
+# steps-shrink test passes, the weakest of the three predictions), the cL mean 0.010-0.03
+# (D/10 0.014, D/20 0.027: not monotone, so no test), the mass-flux imbalance within 2 %.
+@pytest.mark.validate
+def test_dfg_d_over_dp_40_within_target():
+    """The finest DFG run: cD within 3 % of 5.58, as the case is at D/20."""
+    assert abs(body(dfg_resolution_run(40))["cd_mean"] - DFG_CD) / DFG_CD < 0.03
+
+
+@pytest.mark.validate
+def test_dfg_refinement_steps_shrink():
+    """Convergence in D/dp: the change in cD from D/20 to D/40 is at most
+    DFG_FIRST_ORDER_STEP_RATIO times the change from D/10 to D/20 (signs not compared), and
+    the error against 5.58 is smaller at D/40 than at D/20."""
+    cd = {per_d: body(dfg_resolution_run(per_d))["cd_mean"] for per_d in DFG_RESOLUTION}
+    assert abs(cd[40] - cd[20]) <= DFG_FIRST_ORDER_STEP_RATIO * abs(cd[20] - cd[10]), cd
+    assert abs(cd[40] - DFG_CD) < abs(cd[20] - DFG_CD), cd
 
 
 # ------------------------------------------------------------------------ 2D cylinders
