@@ -26,7 +26,7 @@ from coupling.force_analysis import (
 )
 from coupling.monitors import Monitor, _read_csv, _save
 from coupling.output import CsvSeries
-from coupling.recorder import INTERFACE_NAME, HistoryWriter, InterfaceRecorder
+from coupling.recorder import INTERFACE_NAME, HistoryWriter, InterfaceRecorder, sum_by_group
 from fluid.forces import BodyForces
 from fluid.particles import FLUID
 from fluid.simulation import Simulation
@@ -103,10 +103,7 @@ class StripForces:
 
     def totals(self, force: np.ndarray) -> np.ndarray:
         """(strips, dim): the sum of the per-member ``force`` in each strip."""
-        out = np.empty((self.count + 1, self.dim))
-        for c in range(self.dim):
-            out[:, c] = np.bincount(self.strip, weights=force[:, c], minlength=self.count + 1)
-        return out[: self.count]
+        return sum_by_group(self.strip, force, self.count + 1)[: self.count]
 
     def accumulate(self, dt: float, force: np.ndarray) -> None:
         self._sum += dt * self.totals(force)

@@ -28,6 +28,15 @@ def pad3(array: np.ndarray) -> np.ndarray:
     return out
 
 
+def sum_by_group(group: np.ndarray, values: np.ndarray, count: int) -> np.ndarray:
+    """(count, dim): row k is the sum of the rows of ``values`` (N, dim) whose ``group`` (N,
+    integers in [0, count)) is k; a group with no rows sums to zero."""
+    out = np.empty((count, values.shape[1]))
+    for c in range(values.shape[1]):
+        out[:, c] = np.bincount(group, weights=values[:, c], minlength=count)
+    return out
+
+
 class InterfaceRecorder:
     """Accumulates one body's particle forces every step and emits mean interface loads.
 
@@ -91,10 +100,7 @@ class InterfaceRecorder:
         if forces.shape[0] != self.num_members:
             raise ValueError(f"expected forces of {self.num_members} body particles, got "
                              f"{forces.shape[0]}")
-        kept = forces[self.keep]
-        for c in range(self.dim):
-            self._sum[:, c] += dt * np.bincount(self.lump, weights=kept[:, c],
-                                                minlength=self._sum.shape[0])
+        self._sum += dt * sum_by_group(self.lump, forces[self.keep], self._sum.shape[0])
         self._weight += dt
 
     def surface_points(self, sim) -> np.ndarray:
@@ -109,11 +115,7 @@ class InterfaceRecorder:
         if self._weight > 0.0:
             force = self._sum / self._weight
         elif instant_forces is not None:
-            force = np.zeros_like(self._sum)
-            kept = instant_forces[self.keep]
-            for c in range(self.dim):
-                force[:, c] = np.bincount(self.lump, weights=kept[:, c],
-                                          minlength=force.shape[0])
+            force = sum_by_group(self.lump, instant_forces[self.keep], self._sum.shape[0])
         else:
             force = np.zeros_like(self._sum)
         load = InterfaceLoad(t=sim.time, dt=self._weight, points=self.surface_points(sim),

@@ -25,6 +25,7 @@ from coupling.output import (
     write_json,
 )
 from coupling.progress import Progress
+from coupling.recorder import sum_by_group
 
 
 def _particle_state(n: int, dim: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -501,3 +502,18 @@ def test_code_dirty_ignores_docs_but_not_code(tmp_path) -> None:
         (tmp_path / name).write_text("v2\n")
         assert output.code_dirty(tmp_path) is True
         (tmp_path / name).write_text("v1\n")
+
+
+def test_sum_by_group_against_a_loop():
+    """Each group's row is the sum of its members' rows; an empty group is zero; the result
+    does not depend on the members' order."""
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(50, 3))
+    group = rng.integers(0, 6, size=50)
+    group[group == 4] = 5                      # group 4 has no members
+    expected = np.array([values[group == k].sum(axis=0) for k in range(7)])
+    np.testing.assert_allclose(sum_by_group(group, values, 7), expected, rtol=0, atol=1e-12)
+    assert not sum_by_group(group, values, 7)[4].any()
+    order = rng.permutation(50)
+    np.testing.assert_allclose(sum_by_group(group[order], values[order], 7), expected,
+                               rtol=0, atol=1e-12)
