@@ -13,7 +13,7 @@ import numpy as np
 
 from coupling.config import config_from_table
 from coupling.flow_monitors import cross_flow_blockage
-from coupling.force_analysis import blockage_corrected, crossing_strouhal
+from coupling.force_analysis import blockage_corrected, crossing_strouhal, richardson_extrapolation
 
 BANDS = {
     "cylinder-re20": {"cd_mean": (2.00, 2.22)},
@@ -143,6 +143,28 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
             f"{pct((b['cd_mean'] - 5.58) / 5.58)} | {b['cl_mean']:.4f} | {b['cl_rms']:.3f} | "
             f"{pct(flux.get('imbalance_rel'))} | {s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")
+    dfg_convergence(lines, load, pct)
+
+
+def dfg_convergence(lines: list[str], load, pct) -> None:
+    """The case's cD at D/10, D/20 and D/40 (DFG_RESOLUTION): each refinement's step, their
+    ratio and, where the steps shrink monotonically, the Richardson limit."""
+    runs = {per_d: load(name) for per_d, name in DFG_RESOLUTION.items()}
+    if any(s is None or s.get("status") != "completed" for s in runs.values()):
+        return
+    coarse, medium, fine = (runs[k]["metrics"]["bodies"]["cylinder"]["cd_mean"]
+                            for k in sorted(runs))
+    fit = richardson_extrapolation(coarse, medium, fine)
+    text = (f"Convergence in D/dp, the case's scheme (D/10, D/20, D/40): cD {coarse:.4f}, "
+            f"{medium:.4f}, {fine:.4f}; the steps {medium - coarse:+.4f} and "
+            f"{fine - medium:+.4f}, ratio {fit['step_ratio']:.2f} (a first-order error's is "
+            "0.5, a second-order one's 0.25; the test asks at most 0.5). ")
+    if math.isfinite(fit["limit"]):
+        text += (f"Observed order {fit['order']:.2f}; the Richardson limit is "
+                 f"{fit['limit']:.3f}, {pct((fit['limit'] - 5.58) / 5.58)} from 5.58.")
+    else:
+        text += "The steps do not shrink monotonically, so there is no extrapolated limit."
+    lines += [text, ""]
 
 
 def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> None:

@@ -490,3 +490,21 @@ def relative_l2_error(numerical: ArrayLike, exact: ArrayLike) -> float:
         raise ValueError("the exact solution is identically zero; the relative error is "
                          "undefined")
     return float(np.linalg.norm((numerical - exact).ravel()) / norm)
+
+
+def richardson_extrapolation(coarse: float, medium: float, fine: float,
+                             refinement: float = 2.0) -> dict[str, float]:
+    """The converged value that three solutions at spacings h, h/r and h/r² point to.
+
+    With the steps e₁ = medium − coarse and e₂ = fine − medium, a monotone error C·hᵖ has
+    e₂/e₁ = r⁻ᵖ, so the observed order is p = ln(e₁/e₂)/ln r and the limit is
+    fine + e₂ · (e₂/e₁)/(1 − e₂/e₁) (Richardson 1911; Roache 1998, *Verification and
+    Validation in Computational Science and Engineering*, ch. 5). Only defined where the steps
+    shrink without changing sign (0 < e₂/e₁ < 1); otherwise the order and limit are NaN.
+    Returns ``step_ratio`` (e₂/e₁), ``order`` and ``limit``."""
+    coarse_step, fine_step = medium - coarse, fine - medium
+    ratio = fine_step / coarse_step if coarse_step != 0.0 else math.nan
+    if not 0.0 < ratio < 1.0:
+        return {"step_ratio": ratio, "order": math.nan, "limit": math.nan}
+    return {"step_ratio": ratio, "order": math.log(1.0 / ratio) / math.log(refinement),
+            "limit": fine + fine_step * ratio / (1.0 - ratio)}

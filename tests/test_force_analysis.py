@@ -19,6 +19,7 @@ from coupling.force_analysis import (
     mean_crossing_periods,
     poiseuille_startup_velocity,
     relative_l2_error,
+    richardson_extrapolation,
     solid_blockage,
     strouhal_number,
     wake_blockage,
@@ -580,3 +581,51 @@ def test_convergence_table_gives_each_refinement_step_and_skips_unfinished_runs(
     empty: list[str] = []
     assert convergence_table(empty, runs.get, str, tmp_path, {15: "b", 20: "c"}) == {}
     assert empty == []
+
+
+@pytest.mark.parametrize("order", [1.0, 2.0, 1.37])
+def test_richardson_extrapolation_recovers_an_exact_power_law(order):
+    """f(h) = 5.58 - 3 h^p at h = 0.1, 0.05, 0.025: the order p and the limit 5.58 exactly."""
+    coarse, medium, fine = (5.58 - 3.0 * h**order for h in (0.1, 0.05, 0.025))
+    got = richardson_extrapolation(coarse, medium, fine)
+    assert got["order"] == pytest.approx(order, rel=1e-12)
+    assert got["limit"] == pytest.approx(5.58, rel=1e-12)
+    assert got["step_ratio"] == pytest.approx(2.0**-order, rel=1e-12)
+
+
+def test_richardson_extrapolation_with_refinement_3():
+    coarse, medium, fine = (1.0 + 0.5 * h for h in (0.09, 0.03, 0.01))
+    got = richardson_extrapolation(coarse, medium, fine, refinement=3.0)
+    assert got["order"] == pytest.approx(1.0, rel=1e-12)
+    assert got["limit"] == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("values", [(1.0, 2.0, 1.5), (1.0, 2.0, 3.5), (1.0, 1.0, 1.2)])
+def test_richardson_extrapolation_refuses_steps_that_do_not_shrink_monotonically(values):
+    """A sign change, a growing step or a zero first step: no order, no limit."""
+    got = richardson_extrapolation(*values)
+    assert math.isnan(got["order"]) and math.isnan(got["limit"])
+
+
+def test_dfg_convergence_line_gives_the_steps_and_the_limit():
+    """The report's DFG convergence line: the steps and their ratio, the Richardson limit
+    where they shrink, none where they do not, and no line until all three runs completed."""
+    from coupling.flow_report import DFG_RESOLUTION, dfg_convergence
+
+    def runs(*cds: float, status: str = "completed") -> dict:
+        return {name: {"status": status, "metrics": {"bodies": {"cylinder": {"cd_mean": cd}}}}
+                for name, cd in zip(DFG_RESOLUTION.values(), cds, strict=True)}
+
+    def pct(x: float) -> str:
+        return f"{100 * x:+.1f} %"
+
+    lines: list[str] = []
+    dfg_convergence(lines, runs(5.38, 5.46, 5.50).get, pct)
+    assert "steps +0.0800 and +0.0400, ratio 0.50" in lines[0]
+    assert "Observed order 1.00; the Richardson limit is 5.540, -0.7 % from 5.58" in lines[0]
+    lines = []
+    dfg_convergence(lines, runs(5.38, 5.46, 5.40).get, pct)
+    assert "no extrapolated limit" in lines[0]
+    lines = []
+    dfg_convergence(lines, runs(5.38, 5.46, 5.50, status="failed").get, pct)
+    assert lines == []
