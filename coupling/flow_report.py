@@ -130,8 +130,8 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
               "| run | D/dp | scheme | cD | error | cL mean | cL rms (noise) | "
               "mass-flux imbalance | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|---|"]
-    for run in ("dfg-2d-1", "dfg-2d-1-cubic", "dfg-2d-1-d-over-dp-10",
-                "dfg-2d-1-d-over-dp-10-cubic", "dfg-2d-1-d-over-dp-40"):
+    for run in (DFG_RESOLUTION[20], f"{DFG_RESOLUTION[20]}-cubic", DFG_RESOLUTION[10],
+                f"{DFG_RESOLUTION[10]}-cubic", DFG_RESOLUTION[40]):
         s = load(run)
         if s is None:
             lines.append(missing(run))
@@ -157,8 +157,8 @@ def dfg_convergence(lines: list[str], load, pct) -> None:
     fit = richardson_extrapolation(coarse, medium, fine)
     text = (f"Convergence in D/dp, the case's scheme (D/10, D/20, D/40): cD {coarse:.4f}, "
             f"{medium:.4f}, {fine:.4f}; the steps {medium - coarse:+.4f} and "
-            f"{fine - medium:+.4f}, ratio {fit['step_ratio']:.2f} (a first-order error's is "
-            "0.5, a second-order one's 0.25; the test asks at most 0.5). ")
+            f"{fine - medium:+.4f}, their ratio {fit['step_ratio']:.2f} (a first-order error's "
+            "is 0.5, a second-order one's 0.25; the test asks its size to be at most 0.5). ")
     if math.isfinite(fit["limit"]):
         text += (f"Observed order {fit['order']:.2f}; the Richardson limit is "
                  f"{fit['limit']:.3f}, {pct((fit['limit'] - 5.58) / 5.58)} from 5.58.")

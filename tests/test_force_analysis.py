@@ -621,7 +621,7 @@ def test_dfg_convergence_line_gives_the_steps_and_the_limit():
 
     lines: list[str] = []
     dfg_convergence(lines, runs(5.38, 5.46, 5.50).get, pct)
-    assert "steps +0.0800 and +0.0400, ratio 0.50" in lines[0]
+    assert "steps +0.0800 and +0.0400, their ratio 0.50" in lines[0]
     assert "Observed order 1.00; the Richardson limit is 5.540, -0.7 % from 5.58" in lines[0]
     lines = []
     dfg_convergence(lines, runs(5.38, 5.46, 5.40).get, pct)

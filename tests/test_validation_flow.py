@@ -190,8 +190,8 @@ def test_dfg_first_scheme():
 
 
 def dfg_dp(per_d: int) -> float:
-    """D/dp must divide the channel height: 0.41/dp = 4.1·D/dp particles, rounded to the
-    lattice."""
+    """The spacing nearest D/per_d that divides the channel height (0.41/dp = 4.1·D/dp
+    particles, rounded to an integer)."""
     return 0.41 / round(4.1 * per_d)
 
 
@@ -205,8 +205,8 @@ def dfg_resolution_run(per_d: int) -> dict:
 @pytest.mark.validate
 @pytest.mark.parametrize("per_d, scheme", [(10, "case"), (40, "case"), (10, "cubic")])
 def test_dfg_convergence_runs(per_d, scheme):
-    """The DFG case at D/10 and D/40 for the convergence rows of docs/validation.md: the
-    open boundaries' mass-flux imbalance under 2 % at each."""
+    """The DFG case at D/10 and D/40, and with the first scheme at D/10, for the convergence
+    rows of docs/validation.md: the open boundaries' mass-flux imbalance under 2 % at each."""
     if scheme == "case":
         s = dfg_resolution_run(per_d)
     else:
@@ -225,10 +225,12 @@ DFG_FIRST_ORDER_STEP_RATIO = 0.5
 # there). If the D/10-D/20 step (+0.072) is a first-order error's, D/40 gives 5.487 (-1.7 %)
 # and the converged value is about 5.52 (-1.0 %); the shifting's share of cD and the kernel's
 # smoothing of the no-slip layer both shrink with dp but pull cD in opposite directions, so the
-# step could also be smaller than first order predicts. Predicted: cD 5.46-5.52 at D/40 (within
-# 3 %, nearer 5.58 than D/20), a step of +0.01 to +0.07 (at most half the last one: the
-# steps-shrink test passes, the weakest of the three predictions), the cL mean 0.010-0.03
-# (D/10 0.014, D/20 0.027: not monotone, so no test), the mass-flux imbalance within 2 %.
+# step could also be smaller than first order predicts. Predicted: cD 5.46-5.49 at D/40 (within
+# 3 %, nearer 5.58 than D/20), a step of +0.01 to +0.036 (the steps-shrink test passes; it
+# fails for a step above 0.0358, cD above 5.487, which is the likelier miss of the three
+# predictions), the cL mean 0.010-0.03 (D/10 0.014, D/20 0.027: not monotone, so no test),
+# the mass-flux imbalance within 2 %. (A helper's review before the run found that the first
+# version of this comment predicted a step of up to +0.07, which contradicts a pass.)
 @pytest.mark.validate
 def test_dfg_d_over_dp_40_within_target():
     """The finest DFG run: cD within 3 % of 5.58, as the case is at D/20."""
