@@ -30,6 +30,10 @@ CASE_VARIANT_RUNS = {"cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder
                                        "cylinder-re200-blockage-10", "cylinder-re200-width-25",
                                        "cylinder-re200-blockage-10-d-over-dp-15",
                                        "cylinder-re200-blockage-10-d-over-dp-25")}
+#: the Re 20 case (20 D across, its scheme) at three D/dp, for its convergence in D/dp (D/20
+#: is the case's run)
+RE20_RESOLUTION = {10: "cylinder-re20-d-over-dp-10", 15: "cylinder-re20-d-over-dp-15",
+                   20: "cylinder-re20"}
 #: the Re 100 case (20 D across, its scheme, Verlet) at three D/dp, for its convergence in D/dp
 #: (D/15 is the case's run; D/10 and D/20 are also rows of the speed table)
 RE100_RESOLUTION = {10: "cylinder-re100-d-over-dp-10-verlet", 15: "cylinder-re100",
@@ -307,47 +311,59 @@ _LABELS = {"cd_mean": "mean Cd", "cl_amplitude": "Cl amplitude", "strouhal": "St
 
 
 def convergence_table(lines: list[str], load, rev, runs_dir: Path,
-                      names: dict[int, str]) -> dict[int, dict[str, float]]:
+                      names: dict[int, str], steady: bool = False) -> dict[int, dict[str, float]]:
     """One run per D/dp (``names``), completed ones only, as table rows with each
     refinement's change in brackets; returns their values by D/dp (empty, and no table,
-    below two runs)."""
+    below two runs). A ``steady`` flow's table holds the mean Cd only (its lift and St are
+    noise)."""
     runs = {per_d: load(name) for per_d, name in names.items()}
     runs = {per_d: s for per_d, s in runs.items()
             if s is not None and s.get("status") == "completed"}
     if len(runs) < 2:
         return {}
-    lines += ["| D/dp | particles | mean Cd | Cl amplitude | St | St from crossings (cycles) | "
-              "corrected St | wall time | commit |",
-              "|---|---|---|---|---|---|---|---|---|"]
+    keys = ["cd_mean"] if steady else list(_LABELS)
+    shedding = ("" if steady else " St from crossings (cycles) | corrected St |")
+    lines += [f"| D/dp | particles | {' | '.join(_LABELS[k] for k in keys)} |{shedding} "
+              "wall time | commit |",
+              "|---|---|" + "---|" * len(keys) + ("---|---|" if not steady else "") + "---|---|"]
     previous = None
     by_per_d = {}
     for per_d in sorted(runs):
         s = runs[per_d]
         b = next(iter(s["metrics"]["bodies"].values()))
-        values = by_per_d[per_d] = {k: _finite(b.get(k)) for k in _LABELS}
+        values = by_per_d[per_d] = {k: _finite(b.get(k)) for k in keys}
         cells = []
-        for k in _LABELS:
+        for k in keys:
             cell = _num(values[k], ".4f")
             step = math.nan if previous is None else values[k] - previous[k]
             if math.isfinite(step):
                 cell += f" ({step:+.4f})"
             cells.append(cell)
+        if not steady:
+            cells += [crossing_cell(s, runs_dir / names[per_d]),
+                      _num(corrected_coefficients(s)["strouhal"], ".4f")]
         lines.append(f"| {dp_per_d(s):.0f} | {s['particles']['total']:,} | {' | '.join(cells)} | "
-                     f"{crossing_cell(s, runs_dir / names[per_d])} | "
-                     f"{_num(corrected_coefficients(s)['strouhal'], '.4f')} | "
                      f"{s['wall_time_s']:.0f} s | {rev(s)} |")
         previous = values
     return by_per_d
 
 
 def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
-    """Re 100 at the case's width and Re 200 at one width (10 D), each at three D/dp: each
-    refinement's change, and the Re 200 case's values scaled by the finest step's ratios (what
-    the case would give at that D/dp, if the ratios carry across widths)."""
+    """Re 20 and Re 100 at the case's width and Re 200 at one width (10 D), each at three
+    D/dp: each refinement's change, and the Re 200 case's values scaled by the finest step's
+    ratios (what the case would give at that D/dp, if the ratios carry across widths)."""
     intro = ("Each row after the first gives, in brackets, the change from the row above. St "
              "is uncorrected; the corrected St uses the blockage correction of the table "
              "above.")
     table: list[str] = []
+    if convergence_table(table, load, rev, runs_dir, RE20_RESOLUTION, steady=True):
+        lines += ["### Re 20: convergence in D/dp at the case's width", "",
+                  "The case (20 D across, β = 5 %, steady) at three D/dp, the same scheme and "
+                  "window. The tests ask the D/15–D/20 change in Cd to be at most 0.5 times the "
+                  "D/10–D/15 one and under a quarter of the band's width (0.055), and D/10 and "
+                  "D/15 to be inside the band (2.00–2.22), as D/20 is. Each row after the first "
+                  "gives, in brackets, the change from the row above.", "", *table, ""]
+    table = []
     if convergence_table(table, load, rev, runs_dir, RE100_RESOLUTION):
         lines += ["### Re 100: convergence in D/dp at the case's width", "",
                   "The case (20 D across, β = 5 %) at three D/dp, the same scheme, integrator "

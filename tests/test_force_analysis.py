@@ -581,6 +581,13 @@ def test_convergence_table_gives_each_refinement_step_and_skips_unfinished_runs(
     empty: list[str] = []
     assert convergence_table(empty, runs.get, str, tmp_path, {15: "b", 20: "c"}) == {}
     assert empty == []
+    steady: list[str] = []
+    values = convergence_table(steady, runs.get, lambda s: "rev", tmp_path, {10: "a", 15: "b"},
+                               steady=True)
+    assert values == {10: {"cd_mean": 1.0}, 15: {"cd_mean": 1.25}}
+    assert steady[0] == "| D/dp | particles | mean Cd | wall time | commit |"
+    assert [row.split(" | ")[2] for row in steady[2:]] == ["1.0000", "1.2500 (+0.2500)"]
+    assert all(row.count("|") == 6 for row in steady[1:])
 
 
 @pytest.mark.parametrize("order", [1.0, 2.0, 1.37])

@@ -18,6 +18,7 @@ import pytest
 from coupling.flow_report import (
     BLOCKAGE_AGREEMENT,
     DFG_RESOLUTION,
+    RE20_RESOLUTION,
     RE100_RESOLUTION,
     RE200_RESOLUTION_10D,
     corrected_coefficients,
@@ -326,6 +327,47 @@ def test_cylinder_re20_coarse_reports_its_blockage_corrected_coefficients(cylind
 def test_cylinder_re20_production():
     s = run_case("cylinder-re20", VALIDATION_OUT / "cylinder-re20")
     assert in_band(body(s)["cd_mean"], CD_RE20)
+
+
+def re20_resolution_run(per_d: int) -> dict:
+    if per_d == 20:
+        return run_case("cylinder-re20", VALIDATION_OUT / RE20_RESOLUTION[20])
+    return run_case("cylinder-re20", VALIDATION_OUT / RE20_RESOLUTION[per_d],
+                    f"fluid.dp={0.1 / per_d}", NO_SNAPSHOTS)
+
+
+# Set before the D/10 and D/15 runs. Recorded: Cd 2.190 at D/20 (the case, 8331829+dirty) and
+# 1.978 at D/8 (the coarse run of make test, which ends at 2.5 s: 1.978 at 108bfcb, an hour
+# after 8331829, and again at f677e92, drag 98.89 N/m; the case's numerics are unchanged). A
+# first-order error through those two gives Cd = 2.331 - 0.2827/(D/dp): 2.048 at D/10 and
+# 2.143 at D/15, steps of +0.095 and +0.047 (ratio 0.5, on the threshold), and a limit of
+# 2.33, above the band's 2.22. Predicted: Cd 2.02-2.08 at D/10 and 2.11-2.17 at D/15, both in
+# the band (D/10 the likelier miss, at its bottom); the D/15-D/20 step +0.02 to +0.08, so the
+# quarter-band test (0.055) and the steps-shrink test (0.5) are each about as likely to fail
+# as to pass; if the steps shrink as first order says, the case's D/20 pass is not a
+# converged one (limit above the band).
+@pytest.mark.validate
+@pytest.mark.parametrize("per_d", [10, 15])
+def test_cylinder_re20_coarser_runs_in_band(per_d):
+    """The Re 20 case at D/10 and D/15 (its scheme, width and window): Cd in 2.00-2.22."""
+    assert in_band(body(re20_resolution_run(per_d))["cd_mean"], CD_RE20)
+
+
+@pytest.mark.validate
+def test_cylinder_re20_refinement_steps_shrink():
+    """Convergence in D/dp at Re 20: the change in Cd from D/15 to D/20 is at most
+    RE100_FIRST_ORDER_STEP_RATIO (the same D/dp as Re 100) times the change from D/10 to D/15,
+    sizes only."""
+    cd = {per_d: body(re20_resolution_run(per_d))["cd_mean"] for per_d in RE20_RESOLUTION}
+    assert abs(cd[20] - cd[15]) <= RE100_FIRST_ORDER_STEP_RATIO * abs(cd[15] - cd[10]), cd
+
+
+@pytest.mark.validate
+def test_cylinder_re20_last_refinement_step_within_a_quarter_band():
+    """From D/15 to D/20 (the case) Cd moved by less than a quarter of the band's width
+    (0.055): necessary for the case to be converged to that precision, not sufficient."""
+    step = body(re20_resolution_run(20))["cd_mean"] - body(re20_resolution_run(15))["cd_mean"]
+    assert abs(step) < (CD_RE20[1] - CD_RE20[0]) / 4, step
 
 
 def _check_shedding(s: dict, bands: dict) -> None:
