@@ -13,7 +13,12 @@ import numpy as np
 
 from coupling.config import config_from_table
 from coupling.flow_monitors import cross_flow_blockage
-from coupling.force_analysis import blockage_corrected, crossing_strouhal, richardson_extrapolation
+from coupling.force_analysis import (
+    blockage_corrected,
+    crossing_strouhal,
+    first_order_limit,
+    richardson_extrapolation,
+)
 
 BANDS = {
     "cylinder-re20": {"cd_mean": (2.00, 2.22)},
@@ -322,10 +327,10 @@ def convergence_table(lines: list[str], load, rev, runs_dir: Path,
     if len(runs) < 2:
         return {}
     keys = ["cd_mean"] if steady else list(_LABELS)
-    shedding = ("" if steady else " St from crossings (cycles) | corrected St |")
-    lines += [f"| D/dp | particles | {' | '.join(_LABELS[k] for k in keys)} |{shedding} "
-              "wall time | commit |",
-              "|---|---|" + "---|" * len(keys) + ("---|---|" if not steady else "") + "---|---|"]
+    header = ["D/dp", "particles", *(_LABELS[k] for k in keys),
+              *(() if steady else ("St from crossings (cycles)", "corrected St")),
+              "wall time", "commit"]
+    lines += [f"| {' | '.join(header)} |", "|" + "---|" * len(header)]
     previous = None
     by_per_d = {}
     for per_d in sorted(runs):
@@ -356,13 +361,20 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
              "is uncorrected; the corrected St uses the blockage correction of the table "
              "above.")
     table: list[str] = []
-    if convergence_table(table, load, rev, runs_dir, RE20_RESOLUTION, steady=True):
+    cd = convergence_table(table, load, rev, runs_dir, RE20_RESOLUTION, steady=True)
+    if cd:
         lines += ["### Re 20: convergence in D/dp at the case's width", "",
                   "The case (20 D across, β = 5 %, steady) at three D/dp, the same scheme and "
-                  "window. The tests ask the D/15–D/20 change in Cd to be at most 0.5 times the "
-                  "D/10–D/15 one and under a quarter of the band's width (0.055), and D/10 and "
-                  "D/15 to be inside the band (2.00–2.22), as D/20 is. Each row after the first "
-                  "gives, in brackets, the change from the row above.", "", *table, ""]
+                  "window. The tests (tests/test_validation_flow.py) ask the D/15–D/20 change "
+                  "in Cd to be at most 0.5 times the D/10–D/15 one and under a quarter of the "
+                  "band's width (0.055), and D/10 and D/15 to be inside the band (2.00–2.22), "
+                  "as D/20 is. Each row after the first gives, in brackets, the change from the "
+                  "row above.", "", *table]
+        finest, below = sorted(cd)[-1], sorted(cd)[-2]
+        limit = first_order_limit(cd[below]["cd_mean"], cd[finest]["cd_mean"], below, finest)
+        lines += ["", f"If the error is of first order in dp, D/{below} and D/{finest} point to "
+                  f"Cd {_band_mark(limit, BANDS['cylinder-re20']['cd_mean'])} when converged "
+                  "(Richardson extrapolation with the order taken as 1).", ""]
     table = []
     if convergence_table(table, load, rev, runs_dir, RE100_RESOLUTION):
         lines += ["### Re 100: convergence in D/dp at the case's width", "",

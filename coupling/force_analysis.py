@@ -508,3 +508,12 @@ def richardson_extrapolation(coarse: float, medium: float, fine: float,
         return {"step_ratio": ratio, "order": math.nan, "limit": math.nan}
     return {"step_ratio": ratio, "order": math.log(1.0 / ratio) / math.log(refinement),
             "limit": fine + fine_step * ratio / (1.0 - ratio)}
+
+
+def first_order_limit(coarse: float, fine: float, coarse_per_d: float,
+                      fine_per_d: float) -> float:
+    """The converged value that two solutions at D/dp = ``coarse_per_d`` and ``fine_per_d``
+    point to if their error is of first order, C·dp: fine + (fine − coarse) · dp_f/(dp_c − dp_f)
+    (Richardson extrapolation with the order taken as 1; Roache 1998, ch. 5)."""
+    dp_coarse, dp_fine = 1.0 / coarse_per_d, 1.0 / fine_per_d
+    return fine + (fine - coarse) * dp_fine / (dp_coarse - dp_fine)

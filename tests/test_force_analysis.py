@@ -14,6 +14,7 @@ from coupling.force_analysis import (
     body_metrics,
     crossing_strouhal,
     dominant_frequency,
+    first_order_limit,
     force_coefficient,
     lift_statistics,
     mean_crossing_periods,
@@ -636,3 +637,10 @@ def test_dfg_convergence_line_gives_the_steps_and_the_limit():
     lines = []
     dfg_convergence(lines, runs(5.38, 5.46, 5.50, status="failed").get, pct)
     assert lines == []
+
+
+def test_first_order_limit_recovers_a_first_order_error():
+    """f(D/dp) = 2.33 - 2.8/(D/dp) at D/15 and D/20: the limit 2.33 exactly."""
+    coarse, fine = (2.33 - 2.8 / n for n in (15, 20))
+    assert first_order_limit(coarse, fine, 15, 20) == pytest.approx(2.33, rel=1e-12)
+    assert first_order_limit(2.0, 2.0, 15, 20) == 2.0

@@ -325,8 +325,12 @@ def test_cylinder_re20_coarse_reports_its_blockage_corrected_coefficients(cylind
 
 @pytest.mark.validate
 def test_cylinder_re20_production():
-    s = run_case("cylinder-re20", VALIDATION_OUT / "cylinder-re20")
-    assert in_band(body(s)["cd_mean"], CD_RE20)
+    assert in_band(body(re20_resolution_run(20))["cd_mean"], CD_RE20)
+
+
+#: How much a first-order error shrinks from the D/10-D/15 step to the D/15-D/20 step (Re 20
+#: and Re 100): (1/15 - 1/20) / (1/10 - 1/15); a second-order one shrinks to 0.35
+FIRST_ORDER_STEP_RATIO_D10_D15_D20 = 0.5
 
 
 def re20_resolution_run(per_d: int) -> dict:
@@ -339,8 +343,8 @@ def re20_resolution_run(per_d: int) -> dict:
 # Set before the D/10 and D/15 runs. Recorded: Cd 2.190 at D/20 (the case, 8331829+dirty) and
 # 1.978 at D/8 (the coarse run of make test, which ends at 2.5 s: 1.978 at 108bfcb, an hour
 # after 8331829, and again at f677e92, drag 98.89 N/m; the case's numerics are unchanged). A
-# first-order error through those two gives Cd = 2.331 - 0.2827/(D/dp): 2.048 at D/10 and
-# 2.143 at D/15, steps of +0.095 and +0.047 (ratio 0.5, on the threshold), and a limit of
+# first-order error through those two gives Cd = 2.331 - 2.827/(D/dp): 2.048 at D/10 and
+# 2.143 at D/15, steps of +0.094 and +0.047 (ratio 0.5, on the threshold), and a limit of
 # 2.33, above the band's 2.22. Predicted: Cd 2.02-2.08 at D/10 and 2.11-2.17 at D/15, both in
 # the band (D/10 the likelier miss, at its bottom); the D/15-D/20 step +0.02 to +0.08, so the
 # quarter-band test (0.055) and the steps-shrink test (0.5) are each about as likely to fail
@@ -356,10 +360,11 @@ def test_cylinder_re20_coarser_runs_in_band(per_d):
 @pytest.mark.validate
 def test_cylinder_re20_refinement_steps_shrink():
     """Convergence in D/dp at Re 20: the change in Cd from D/15 to D/20 is at most
-    RE100_FIRST_ORDER_STEP_RATIO (the same D/dp as Re 100) times the change from D/10 to D/15,
-    sizes only."""
+    FIRST_ORDER_STEP_RATIO_D10_D15_D20 times the change from D/10 to D/15, sizes only. The
+    tests here do not check the limit that the steps point to; the report gives it (a
+    first-order line through D/15 and D/20)."""
     cd = {per_d: body(re20_resolution_run(per_d))["cd_mean"] for per_d in RE20_RESOLUTION}
-    assert abs(cd[20] - cd[15]) <= RE100_FIRST_ORDER_STEP_RATIO * abs(cd[15] - cd[10]), cd
+    assert abs(cd[20] - cd[15]) <= FIRST_ORDER_STEP_RATIO_D10_D15_D20 * abs(cd[15] - cd[10]), cd
 
 
 @pytest.mark.validate
@@ -385,11 +390,6 @@ def test_cylinder_re100_production():
     D/20 (0.142, 0.147 in 4567 s): its excess dissipation (tests/test_taylor_green.py)."""
     _check_shedding(run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100", NO_SNAPSHOTS),
                     RE100)
-
-
-#: How much a first-order error shrinks from the D/10-D/15 step to the D/15-D/20 step:
-#: (1/15 - 1/20) / (1/10 - 1/15); a second-order one shrinks to 0.35
-RE100_FIRST_ORDER_STEP_RATIO = 0.5
 
 
 def re100_resolution_run(per_d: int) -> dict:
@@ -431,14 +431,14 @@ RE100_D20_MEASURED = (
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
 def test_cylinder_re100_refinement_steps_shrink(key):
     """Convergence in D/dp at Re 100 at the case's width (20 D): the change from D/15 to D/20
-    must be at most RE100_FIRST_ORDER_STEP_RATIO times the change from D/10 to D/15, as a
+    must be at most FIRST_ORDER_STEP_RATIO_D10_D15_D20 times the change from D/10 to D/15, as a
     convergent error of first order or higher would be. Only the steps' sizes are compared,
     not their signs. D/10 barely sheds (Cl amplitude 0.093, Cd 1.073), which makes this a weak
     check for Cd and Cl: it fails only if D/20 Cd is above 1.508 or its Cl amplitude above
     0.375. The quarter-band test below is the stronger one."""
     values = {per_d: body(re100_resolution_run(per_d))[key] for per_d in RE100_RESOLUTION}
     coarse_step, fine_step = values[15] - values[10], values[20] - values[15]
-    assert abs(fine_step) <= RE100_FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
+    assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO_D10_D15_D20 * abs(coarse_step), values
 
 
 @pytest.mark.validate
