@@ -353,7 +353,9 @@ def re20_resolution_run(per_d: int) -> dict:
 @pytest.mark.validate
 @pytest.mark.parametrize("per_d", [10, 15])
 def test_cylinder_re20_coarser_runs_in_band(per_d):
-    """The Re 20 case at D/10 and D/15 (its scheme, width and window): Cd in 2.00-2.22."""
+    """The Re 20 case at D/10 and D/15 (its scheme, width and window): Cd in 2.00-2.22.
+    Measured (clean 2248498; docs/runs/cylinder-re20-d-over-dp-10 and -15): 2.0533 in 746 s
+    and 2.1680 in 2415 s, as predicted (2.02-2.08, 2.11-2.17)."""
     assert in_band(body(re20_resolution_run(per_d))["cd_mean"], CD_RE20)
 
 
@@ -362,7 +364,11 @@ def test_cylinder_re20_refinement_steps_shrink():
     """Convergence in D/dp at Re 20: the change in Cd from D/15 to D/20 is at most
     FIRST_ORDER_STEP_RATIO_D10_D15_D20 times the change from D/10 to D/15, sizes only. The
     tests here do not check the limit that the steps point to; the report gives it (a
-    first-order line through D/15 and D/20)."""
+    first-order line through D/15 and D/20). Measured: +0.1147 then +0.0217, a ratio of 0.19
+    (predicted: about 0.5, on the threshold), so the steps shrink faster than first order
+    would; the first-order limit of D/15 and D/20 is 2.255 (above the band), a second-order
+    one 2.218 (inside). The D/20 run is older (8331829+dirty); the coarse D/8 run's Cd is the
+    same at 108bfcb and f677e92, so the numerics of this case have not changed since."""
     cd = {per_d: body(re20_resolution_run(per_d))["cd_mean"] for per_d in RE20_RESOLUTION}
     assert abs(cd[20] - cd[15]) <= FIRST_ORDER_STEP_RATIO_D10_D15_D20 * abs(cd[15] - cd[10]), cd
 
@@ -370,7 +376,10 @@ def test_cylinder_re20_refinement_steps_shrink():
 @pytest.mark.validate
 def test_cylinder_re20_last_refinement_step_within_a_quarter_band():
     """From D/15 to D/20 (the case) Cd moved by less than a quarter of the band's width
-    (0.055): necessary for the case to be converged to that precision, not sufficient."""
+    (0.055): necessary for the case to be converged to that precision, not sufficient.
+    Measured: +0.0217 (predicted +0.02 to +0.08). The 1 s window's mean moves by 0.0025,
+    0.012 and 0.0013 between 2-3 and 3-4 s at D/10, D/15 and D/20, so the step is about two
+    of those wanders."""
     step = body(re20_resolution_run(20))["cd_mean"] - body(re20_resolution_run(15))["cd_mean"]
     assert abs(step) < (CD_RE20[1] - CD_RE20[0]) / 4, step
 
