@@ -374,7 +374,8 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
         limit = first_order_limit(cd[below]["cd_mean"], cd[finest]["cd_mean"], below, finest)
         lines += ["", f"If the error is of first order in dp, D/{below} and D/{finest} point to "
                   f"Cd {_band_mark(limit, BANDS['cylinder-re20']['cd_mean'])} when converged "
-                  "(Richardson extrapolation with the order taken as 1).", ""]
+                  "(Richardson extrapolation with the order taken as 1; no test checks this "
+                  "limit).", ""]
     table = []
     if convergence_table(table, load, rev, runs_dir, RE100_RESOLUTION):
         lines += ["### Re 100: convergence in D/dp at the case's width", "",
