@@ -46,10 +46,11 @@ RE100_RESOLUTION = {10: "cylinder-re100-d-over-dp-10-verlet", 15: "cylinder-re10
 #: the DFG 2D-1 case (its scheme) at three D/dp, for its convergence in D/dp (D/20 is the
 #: case's run)
 DFG_RESOLUTION = {10: "dfg-2d-1-d-over-dp-10", 20: "dfg-2d-1", 40: "dfg-2d-1-d-over-dp-40"}
-#: the Re 200 case 10 D across at three D/dp, for its convergence at one width
+#: the Re 200 case 10 D across at four D/dp, for its convergence at one width
 RE200_RESOLUTION_10D = {15: "cylinder-re200-blockage-10-d-over-dp-15",
                         20: "cylinder-re200-blockage-10",
-                        25: "cylinder-re200-blockage-10-d-over-dp-25"}
+                        25: "cylinder-re200-blockage-10-d-over-dp-25",
+                        30: "cylinder-re200-blockage-10-d-over-dp-30"}
 #: the Re 200 runs that differ only in the domain's width across the flow (20 D, 10 D, 25 D);
 #: each is compared with the narrowest one, 10 D, whose shift from the others is largest
 BLOCKAGE_RUNS = ("cylinder-re200", "cylinder-re200-blockage-10", "cylinder-re200-width-25")
@@ -392,13 +393,17 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
         return
     lines += ["### Re 200: convergence in D/dp at one width", "",
               "The case 10 D across (β = 10 %, so that D/25 fits in about 1.6 h; the case's "
-              "20 D at D/25 would take about 3 h) at three D/dp, the same scheme and window. "
-              "The tests ask the D/20–D/25 change to be at most 0.6 times the D/15–D/20 one "
-              "and under a quarter of the band's width (Cd 0.0575, Cl amplitude 0.0625, "
-              f"St 0.0025). {intro}", "", *table]
+              f"20 D at D/25 would take about 3 h) at {len(by_per_d)} D/dp, the same scheme and "
+              "window. The tests ask the D/20–D/25 change to be at most 0.6 times the "
+              "D/15–D/20 one"
+              + (", the D/25–D/30 change at most 2/3 of the D/20–D/25 one (each a first-order "
+                 "error's shrinking)," if 30 in by_per_d else "")
+              + (" and the last two changes" if 30 in by_per_d else " and the last change")
+              + " under a quarter of the band's width (Cd 0.0575, Cl "
+              f"amplitude 0.0625, St 0.0025). {intro}", "", *table]
     case = load("cylinder-re200")
-    finest, below = sorted(by_per_d)[-1], sorted(by_per_d)[-2]
-    if case is not None and finest > 20 and below == 20:
+    finest = sorted(by_per_d)[-1]
+    if case is not None and finest > 20 and 20 in by_per_d:
         measured = case["metrics"]["bodies"]["cylinder"]
         scaled = []
         for k in _LABELS:

@@ -656,9 +656,10 @@ def test_cylinder_re200_corrected_strouhal_at_a_third_width():
         c_wide["strouhal"], rel=BLOCKAGE_AGREEMENT["strouhal"])
 
 
-#: The Re 200 case 10 D across (NARROW_RE200) at three resolutions (RE200_RESOLUTION_10D), for
+#: The Re 200 case 10 D across (NARROW_RE200) at four resolutions (RE200_RESOLUTION_10D), for
 #: its convergence in D/dp at one width: the --set of each (D/20 is the case's dp).
-RESOLUTION_10D_SETS = {15: ("fluid.dp=0.006666666666666667",), 20: (), 25: ("fluid.dp=0.004",)}
+RESOLUTION_10D_SETS = {15: ("fluid.dp=0.006666666666666667",), 20: (), 25: ("fluid.dp=0.004",),
+                       30: ("fluid.dp=0.0033333333333333335",)}
 #: How much a first-order error shrinks from the D/15-D/20 step to the D/20-D/25 step:
 #: (1/20 - 1/25) / (1/15 - 1/20); a second-order one shrinks to 0.46
 FIRST_ORDER_STEP_RATIO = 0.6
@@ -685,7 +686,7 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d(key):
     at most FIRST_ORDER_STEP_RATIO times the change from D/15 to D/20, as a convergent error
     of first order or higher would be. This checks only that the steps shrink: D/15 is far
     off in Cd and Cl (pre-asymptotic), which makes it a weak check for those two."""
-    values = {per_d: body(resolution_10d_run(per_d))[key] for per_d in RESOLUTION_10D_SETS}
+    values = {per_d: body(resolution_10d_run(per_d))[key] for per_d in (15, 20, 25)}
     coarse_step, fine_step = values[20] - values[15], values[25] - values[20]
     assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
 
@@ -719,6 +720,45 @@ def test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_10d(key):
     D/20 to be converged to that precision, not sufficient: an error of first order leaves
     about 4 times the last step still to go at D/25, one of second order about 1.8 times."""
     fine_step = (body(resolution_10d_run(25))[key] - body(resolution_10d_run(20))[key])
+    band = RE200[key]
+    assert abs(fine_step) < (band[1] - band[0]) / 4, fine_step
+
+
+#: How much a first-order error shrinks from the D/20-D/25 step to the D/25-D/30 step:
+#: (1/25 - 1/30) / (1/20 - 1/25); a second-order one shrinks to 0.54
+FIRST_ORDER_STEP_RATIO_D20_D25_D30 = 2 / 3
+
+
+# Set before the D/30 run (10 D across; D/15, D/20 and D/25 recorded). The three runs' steps
+# (D/15-D/20, D/20-D/25) are +0.294 and +0.110 in Cd, +0.301 and +0.148 in the Cl amplitude,
+# -0.0118 and -0.0024 in St: fitted as C - A dp^p through the three, observed orders of 2.8,
+# 1.8 and 5.0. Continued to D/30 with those orders, and with orders 1 and 2 as the bounds:
+# Cd +0.050 to +0.073 (1.496-1.519), the Cl amplitude +0.080 to +0.099 (0.775-0.794, above
+# the band's 0.75), St -0.0007 to -0.0016 (0.2011-0.2021). So the steps-shrink test is
+# predicted to pass for all three (at the fitted orders the ratios are 0.46, 0.57 and 0.30,
+# against 2/3), though at first order Cd and Cl sit on its limit; the quarter-band test to
+# fail for the Cl amplitude (0.0625), to fail for Cd or pass narrowly (0.0575), and to pass
+# for St (0.0025). If so, D/25 is not converged in Cd and Cl to a quarter band, and the
+# fitted limits (Cd 1.57, Cl amplitude about 1.0 at 10 D) lie above the bands.
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
+    """Convergence in D/dp at Re 200 at one width (10 D across), one refinement further: the
+    change from D/25 to D/30 must be at most FIRST_ORDER_STEP_RATIO_D20_D25_D30 times the
+    change from D/20 to D/25, as a convergent error of first order or higher would be. Only
+    the steps' sizes are compared, not their signs."""
+    values = {per_d: body(resolution_10d_run(per_d))[key] for per_d in (20, 25, 30)}
+    coarse_step, fine_step = values[25] - values[20], values[30] - values[25]
+    assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO_D20_D25_D30 * abs(coarse_step), values
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re200_d25_to_d30_step_within_a_quarter_band_at_10d(key):
+    """The refinement from D/25 to D/30 (10 D across) moved the value by less than a quarter
+    of its published band's width (Cd 0.0575, Cl amplitude 0.0625, St 0.0025): necessary for
+    D/25 to be converged to that precision, not sufficient."""
+    fine_step = (body(resolution_10d_run(30))[key] - body(resolution_10d_run(25))[key])
     band = RE200[key]
     assert abs(fine_step) < (band[1] - band[0]) / 4, fine_step
 
