@@ -34,7 +34,8 @@ FIRST_SCHEME_RUNS = {"cylinder-re100": "cylinder-re100-d-over-dp-20-verlet-cubic
 CASE_VARIANT_RUNS = {"cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder-re200-9s",
                                        "cylinder-re200-blockage-10", "cylinder-re200-width-25",
                                        "cylinder-re200-blockage-10-d-over-dp-15",
-                                       "cylinder-re200-blockage-10-d-over-dp-25")}
+                                       "cylinder-re200-blockage-10-d-over-dp-25",
+                                       "cylinder-re200-blockage-10-d-over-dp-30")}
 #: the Re 20 case (20 D across, its scheme) at three D/dp, for its convergence in D/dp (D/20
 #: is the case's run)
 RE20_RESOLUTION = {10: "cylinder-re20-d-over-dp-10", 15: "cylinder-re20-d-over-dp-15",
@@ -354,10 +355,14 @@ def convergence_table(lines: list[str], load, rev, runs_dir: Path,
     return by_per_d
 
 
+_COUNT_WORDS = {2: "two", 3: "three", 4: "four"}
+
+
 def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
-    """Re 20 and Re 100 at the case's width and Re 200 at one width (10 D), each at three
-    D/dp: each refinement's change, and the Re 200 case's values scaled by the finest step's
-    ratios (what the case would give at that D/dp, if the ratios carry across widths)."""
+    """Re 20 and Re 100 at the case's width and Re 200 at one width (10 D), each at the D/dp
+    recorded (three, or four for Re 200 once its D/30 is): each refinement's change, and the
+    Re 200 case's values scaled by the ratio of the finest 10 D run to the 10 D D/20 run (what
+    the case would give at that D/dp, if the ratios carry across widths)."""
     intro = ("Each row after the first gives, in brackets, the change from the row above. St "
              "is uncorrected; the corrected St uses the blockage correction of the table "
              "above.")
@@ -392,8 +397,9 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
     if not by_per_d:
         return
     lines += ["### Re 200: convergence in D/dp at one width", "",
-              "The case 10 D across (β = 10 %, so that D/25 fits in about 1.6 h; the case's "
-              f"20 D at D/25 would take about 3 h) at {len(by_per_d)} D/dp, the same scheme and "
+              "The case 10 D across (β = 10 %, so that D/25 fits in about 1.8 h; the case's "
+              "20 D at D/25 would take about 3.5 h; D/30 at 10 D takes about 3.1–3.5 h) at "
+              f"{_COUNT_WORDS.get(len(by_per_d), len(by_per_d))} D/dp, the same scheme and "
               "window. The tests ask the D/20–D/25 change to be at most 0.6 times the "
               "D/15–D/20 one"
               + (", the D/25–D/30 change at most 2/3 of the D/20–D/25 one (each a first-order "

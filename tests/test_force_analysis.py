@@ -644,3 +644,39 @@ def test_first_order_limit_recovers_a_first_order_error():
     coarse, fine = (2.33 - 2.8 / n for n in (15, 20))
     assert first_order_limit(coarse, fine, 15, 20) == pytest.approx(2.33, rel=1e-12)
     assert first_order_limit(2.0, 2.0, 15, 20) == 2.0
+
+
+def test_re200_resolution_section_takes_a_fourth_run():
+    """The report's Re 200 convergence block at 10 D with the three recorded runs, and with a
+    fourth (a D/30 summary made from the D/25 one, Cd raised by 0.05): the count of D/dp in
+    words, the D/25-D/30 test named only when that run exists, its row with its step, and the
+    scaled-case line taken from the finest run over D/20."""
+    import copy
+    from pathlib import Path
+
+    from coupling.flow_report import RE200_RESOLUTION_10D, resolution_section
+
+    runs_dir = Path(__file__).resolve().parents[1] / "docs" / "runs"
+    recorded = {}
+    for name in (*RE200_RESOLUTION_10D.values(), "cylinder-re200", "cylinder-re200-d-over-dp-15"):
+        path = runs_dir / name / "summary.json"
+        recorded[name] = json.loads(path.read_text()) if path.exists() else None
+    if any(recorded[n] is None for n in list(RE200_RESOLUTION_10D.values())[:3]):
+        pytest.skip("the recorded Re 200 10 D runs are not in docs/runs")
+
+    def section(runs: dict) -> str:
+        lines: list[str] = []
+        resolution_section(lines, runs.get, lambda s: "rev", runs_dir)
+        start = next(i for i, line in enumerate(lines) if line.startswith("### Re 200"))
+        return "\n".join(lines[start:])
+
+    three = section({**recorded, RE200_RESOLUTION_10D[30]: None})
+    assert "at three D/dp" in three and "D/25–D/30" not in three
+    assert "D/25 over D/20 ratios" in three
+    fourth = copy.deepcopy(recorded[RE200_RESOLUTION_10D[25]])
+    fourth["config"]["fluid"]["dp"] = 0.1 / 30
+    fourth["metrics"]["bodies"]["cylinder"]["cd_mean"] += 0.05
+    four = section({**recorded, RE200_RESOLUTION_10D[30]: fourth})
+    assert "at four D/dp" in four and "the D/25–D/30 change at most 2/3" in four
+    assert "| 30 | " in four and "(+0.0500)" in four
+    assert "D/30 over D/20 ratios" in four

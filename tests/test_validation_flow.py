@@ -662,7 +662,7 @@ RESOLUTION_10D_SETS = {15: ("fluid.dp=0.006666666666666667",), 20: (), 25: ("flu
                        30: ("fluid.dp=0.0033333333333333335",)}
 #: How much a first-order error shrinks from the D/15-D/20 step to the D/20-D/25 step:
 #: (1/20 - 1/25) / (1/15 - 1/20); a second-order one shrinks to 0.46
-FIRST_ORDER_STEP_RATIO = 0.6
+FIRST_ORDER_STEP_RATIO_D15_D20_D25 = 0.6
 
 
 def resolution_10d_run(per_d: int) -> dict:
@@ -682,13 +682,14 @@ def resolution_10d_run(per_d: int) -> dict:
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
 def test_cylinder_re200_refinement_steps_shrink_at_10d(key):
     """Convergence in D/dp at Re 200 at one width (10 D across, so that D/25 fits in about
-    1.6 h; the case's 20 D at D/25 would take about 3 h): the change from D/20 to D/25 must be
-    at most FIRST_ORDER_STEP_RATIO times the change from D/15 to D/20, as a convergent error
-    of first order or higher would be. This checks only that the steps shrink: D/15 is far
-    off in Cd and Cl (pre-asymptotic), which makes it a weak check for those two."""
+    1.8 h; the case's 20 D at D/25 would take about 3.5 h): the change from D/20 to D/25 must
+    be at most FIRST_ORDER_STEP_RATIO_D15_D20_D25 times the change from D/15 to D/20, as a
+    convergent error of first order or higher would be. This checks only that the steps
+    shrink: D/15 is far off in Cd and Cl (pre-asymptotic), which makes it a weak check for
+    those two."""
     values = {per_d: body(resolution_10d_run(per_d))[key] for per_d in (15, 20, 25)}
     coarse_step, fine_step = values[20] - values[15], values[25] - values[20]
-    assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO * abs(coarse_step), values
+    assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO_D15_D20_D25 * abs(coarse_step), values
 
 
 #: Why the D/20 Re 200 wake is not converged in Cd and Cl (measured at 10 D across).
@@ -715,10 +716,11 @@ UNCONVERGED_RE200_CAUSE = (
         "Predicted before the run: within a few per cent of D/20. " + UNCONVERGED_RE200_CAUSE))),
     "strouhal"])
 def test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_10d(key):
-    """The refinement from D/20 to D/25 (10 D across) moved the value by less than a quarter
-    of its published band's width (Cd 0.0575, Cl amplitude 0.0625, St 0.0025). Necessary for
-    D/20 to be converged to that precision, not sufficient: an error of first order leaves
-    about 4 times the last step still to go at D/25, one of second order about 1.8 times."""
+    """The refinement from D/20 to D/25 (10 D across; the D/25-D/30 one has its own test
+    below) moved the value by less than a quarter of its published band's width (Cd 0.0575,
+    Cl amplitude 0.0625, St 0.0025). Necessary for D/20 to be converged to that precision,
+    not sufficient: an error of first order leaves about 4 times the last step still to go
+    at D/25, one of second order about 1.8 times."""
     fine_step = (body(resolution_10d_run(25))[key] - body(resolution_10d_run(20))[key])
     band = RE200[key]
     assert abs(fine_step) < (band[1] - band[0]) / 4, fine_step
@@ -729,17 +731,28 @@ def test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_10d(key):
 FIRST_ORDER_STEP_RATIO_D20_D25_D30 = 2 / 3
 
 
-# Set before the D/30 run (10 D across; D/15, D/20 and D/25 recorded). The three runs' steps
-# (D/15-D/20, D/20-D/25) are +0.294 and +0.110 in Cd, +0.301 and +0.148 in the Cl amplitude,
-# -0.0118 and -0.0024 in St: fitted as C - A dp^p through the three, observed orders of 2.8,
-# 1.8 and 5.0. Continued to D/30 with those orders, and with orders 1 and 2 as the bounds:
-# Cd +0.050 to +0.073 (1.496-1.519), the Cl amplitude +0.080 to +0.099 (0.775-0.794, above
-# the band's 0.75), St -0.0007 to -0.0016 (0.2011-0.2021). So the steps-shrink test is
-# predicted to pass for all three (at the fitted orders the ratios are 0.46, 0.57 and 0.30,
-# against 2/3), though at first order Cd and Cl sit on its limit; the quarter-band test to
-# fail for the Cl amplitude (0.0625), to fail for Cd or pass narrowly (0.0575), and to pass
-# for St (0.0025). If so, D/25 is not converged in Cd and Cl to a quarter band, and the
-# fitted limits (Cd 1.57, Cl amplitude about 1.0 at 10 D) lie above the bands.
+# Set in ef66273, before the D/30 run (10 D across; D/15, D/20 and D/25 recorded), and
+# reworded after a review, before any D/30 result. The three runs' steps (D/15-D/20,
+# D/20-D/25) are +0.294 and +0.110 in Cd, +0.301 and +0.148 in the Cl amplitude, -0.0118
+# and -0.0024 in St: fitted as C - A dp^p through the three, observed orders of 2.8, 1.8 and
+# 5.0. Continued to D/30 with those orders, and with orders 1 and 2 (the range of the three
+# continuations): Cd +0.050 to +0.073 (1.496-1.519), the Cl amplitude +0.080 to +0.099
+# (0.775-0.794, above the band's 0.75), St -0.0007 to -0.0016 (0.2011-0.2021). Predicted:
+# - the steps-shrink test passes for all three; at the fitted orders the ratios are 0.46,
+#   0.57 and 0.29 against 2/3, which is the ratio of any first-order error, so it checks
+#   only that the local order is at least 1;
+# - the quarter-band test fails for the Cl amplitude (0.0625; it would pass only above a
+#   local order of about 3.2), passes for Cd (at the fitted order the step is 0.050, under
+#   0.0575; it fails below a local order of about 2.2, as at orders 1 and 2), and passes for
+#   St (0.0025).
+# Two caveats. The fit leans on D/15, which is pre-asymptotic in Cd and Cl (the test above),
+# so its orders are rough. And St's D/25-D/30 step is within about one standard error of the
+# difference of two four-cycle windows (0.0009, from the crossings' errors 0.0006 at D/25
+# and 0.0004 at D/20), so St's part of both tests cannot tell resolution from sampling. The
+# fitted limits (Cd 1.57, Cl amplitude about 1.0, at 10 % blockage, uncorrected) lie above the
+# unconfined bands; no test checks them. The run: about 227,000 particles and 53,000 steps,
+# some 3.1-3.5 h on the 2 cores (D/25 took 6486 s), beyond the issue's 2 h per production
+# run: it is a convergence check of D/20 and D/25, not a production run.
 @pytest.mark.validate
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
 def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
@@ -757,7 +770,8 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
 def test_cylinder_re200_d25_to_d30_step_within_a_quarter_band_at_10d(key):
     """The refinement from D/25 to D/30 (10 D across) moved the value by less than a quarter
     of its published band's width (Cd 0.0575, Cl amplitude 0.0625, St 0.0025): necessary for
-    D/25 to be converged to that precision, not sufficient."""
+    D/25 to be converged to that precision, not sufficient: an error of first order leaves
+    5 times the last step still to go at D/30, one of second order about 2.3 times."""
     fine_step = (body(resolution_10d_run(30))[key] - body(resolution_10d_run(25))[key])
     band = RE200[key]
     assert abs(fine_step) < (band[1] - band[0]) / 4, fine_step
