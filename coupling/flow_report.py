@@ -132,7 +132,7 @@ def poiseuille_section(lines: list[str], load, missing, rev, pct) -> None:
               f"{s['steps']} | {s['wall_time_s']:.0f} s | {rev(s)} |", ""]
 
 
-def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
+def dfg_section(lines: list[str], load, missing, rev, pct, runs: Path | None = None) -> None:
     lines += ["## DFG 2D-1 channel (Schäfer & Turek 1996), Re = 20", "",
               "cD = 2F_D/(ρŪ²D) against 5.58 (target: within 3 %); cL for reference "
               "(0.0104–0.0110).", "",
@@ -154,12 +154,39 @@ def dfg_section(lines: list[str], load, missing, rev, pct) -> None:
             f"{pct((b['cd_mean'] - 5.58) / 5.58)} | {b['cl_mean']:.4f} | {b['cl_rms']:.3f} | "
             f"{pct(flux.get('imbalance_rel'))} | {s['wall_time_s']:.0f} s | {rev(s)} |")
     lines.append("")
-    dfg_convergence(lines, load, pct)
+    dfg_convergence(lines, load, pct, runs)
 
 
-def dfg_convergence(lines: list[str], load, pct) -> None:
+def drag_parts(summary: dict, run_dir: Path) -> tuple[float, float]:
+    """The mean Cd of a one-body run split into its pressure and viscous parts over the
+    analysis window: Cd · mean(Fx_pressure) / mean(Fx) and the rest, from the run's forces
+    CSV (NaN, NaN where the CSV or its pressure column is missing)."""
+    name = next(iter(summary["metrics"]["bodies"]))
+    b = summary["metrics"]["bodies"][name]
+    path = run_dir / f"forces_{name}.csv"
+    if not path.exists():
+        return math.nan, math.nan
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    if "Fx_pressure" not in data.dtype.names:
+        return math.nan, math.nan
+    t0, t1 = b["analysis_window_s"]
+    window = (data["t"] >= t0) & (data["t"] <= t1)
+    pressure = b["cd_mean"] * data["Fx_pressure"][window].mean() / data["Fx"][window].mean()
+    return pressure, b["cd_mean"] - pressure
+
+
+def _series_text(values: list[float]) -> str:
+    """'a, b, c (steps +x and +y, ratio r)' for three values at a constant refinement."""
+    steps = [b - a for a, b in zip(values[:-1], values[1:], strict=True)]
+    ratio = steps[1] / steps[0] if steps[0] != 0 else math.nan
+    return (f"{', '.join(f'{v:.4f}' for v in values)} (steps {steps[0]:+.4f} and "
+            f"{steps[1]:+.4f}, ratio {ratio:.2f})")
+
+
+def dfg_convergence(lines: list[str], load, pct, runs_dir: Path | None = None) -> None:
     """The case's cD at D/10, D/20 and D/40 (DFG_RESOLUTION): each refinement's step, their
-    ratio and, where the steps shrink monotonically, the Richardson limit."""
+    ratio and, where the steps shrink monotonically, the Richardson limit; with ``runs_dir``,
+    also the pressure and viscous parts of cD at each (:func:`drag_parts`)."""
     runs = {per_d: load(name) for per_d, name in DFG_RESOLUTION.items()}
     if any(s is None or s.get("status") != "completed" for s in runs.values()):
         return
@@ -168,13 +195,20 @@ def dfg_convergence(lines: list[str], load, pct) -> None:
     fit = richardson_extrapolation(coarse, medium, fine)
     text = (f"Convergence in D/dp, the case's scheme (D/10, D/20, D/40): cD {coarse:.4f}, "
             f"{medium:.4f}, {fine:.4f}; the steps {medium - coarse:+.4f} and "
-            f"{fine - medium:+.4f}, their ratio {fit['step_ratio']:.2f} (a first-order error's "
-            "is 0.5, a second-order one's 0.25; the test asks its size to be at most 0.5). ")
+            f"{fine - medium:+.4f}, their ratio {fit['step_ratio']:.3f} (a first-order "
+            "error's is 0.5, a second-order one's 0.25; the test asks its size to be at most "
+            "0.5, and D/40 to be nearer 5.58 than D/20). ")
     if math.isfinite(fit["limit"]):
         text += (f"Observed order {fit['order']:.2f}; the Richardson limit is "
                  f"{fit['limit']:.3f}, {pct((fit['limit'] - 5.58) / 5.58)} from 5.58.")
     else:
         text += "The steps do not shrink monotonically, so there is no extrapolated limit."
+    if runs_dir is not None:
+        parts = [drag_parts(runs[k], runs_dir / DFG_RESOLUTION[k]) for k in sorted(runs)]
+        if all(math.isfinite(p) for p, _ in parts):
+            text += (" Over the same window, cD's pressure part is "
+                     f"{_series_text([p for p, _ in parts])} and its viscous part "
+                     f"{_series_text([v for _, v in parts])}.")
     lines += [text, ""]
 
 
@@ -636,7 +670,7 @@ def extremes_section(lines: list[str], load, missing, rev) -> None:
 
 def flow_sections(lines: list[str], load, missing, rev, pct, runs: Path, images: Path) -> None:
     poiseuille_section(lines, load, missing, rev, pct)
-    dfg_section(lines, load, missing, rev, pct)
+    dfg_section(lines, load, missing, rev, pct, runs)
     cylinder_section(lines, load, missing, rev, pct, runs)
     speed_accuracy_section(lines, load, missing, rev, pct, runs)
     currents_section(lines, load, missing, rev, pct, runs, images)

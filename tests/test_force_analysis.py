@@ -680,3 +680,23 @@ def test_re200_resolution_section_takes_a_fourth_run():
     assert "at four D/dp" in four and "the D/25–D/30 change at most 2/3" in four
     assert "| 30 | " in four and "(+0.0500)" in four
     assert "D/30 over D/20 ratios" in four
+
+
+def test_drag_parts_split_the_mean_cd_over_the_window(tmp_path):
+    """A forces CSV whose pressure force is 0.6 of Fx inside the analysis window and 0.2
+    outside it: the pressure part is 0.6 of the summary's mean Cd, the viscous part the rest,
+    and a run without the CSV gives NaN."""
+    from coupling.flow_report import drag_parts
+
+    t = np.linspace(0.0, 8.0, 401)
+    fx = 10.0 + 0.1 * np.sin(t)
+    share = np.where(t >= 6.0, 0.6, 0.2)
+    rows = np.column_stack([t, fx, share * fx])
+    np.savetxt(tmp_path / "forces_cylinder.csv", rows, delimiter=",",
+               header="t,Fx,Fx_pressure", comments="")
+    summary = {"metrics": {"bodies": {"cylinder": {"cd_mean": 5.0,
+                                                   "analysis_window_s": [6.0, 8.0]}}}}
+    pressure, viscous = drag_parts(summary, tmp_path)
+    assert pressure == pytest.approx(3.0, rel=1e-12)
+    assert viscous == pytest.approx(2.0, rel=1e-12)
+    assert all(math.isnan(x) for x in drag_parts(summary, tmp_path / "absent"))
