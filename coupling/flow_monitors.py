@@ -15,6 +15,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from scipy.spatial import cKDTree
 
 from coupling.config import CaseConfig
 from coupling.force_analysis import (
@@ -131,6 +132,7 @@ class FlowMonitor(Monitor):
         # or the last resume): a leak shows here, and in run.log, long before it destabilises
         # the run (the 3D pier at D/5 leaked for ~0.5 s before its density guard fired).
         self.fluid_inside_max = [0] * len(cfg.bodies)
+        self._surface_lump = [self._lumping(sim, i, surfaces[i]) for i in range(len(cfg.bodies))]
         axes = "xyz"[: cfg.dim]
         moments = ["Mz"] if cfg.dim == 2 else ["Mx", "My", "Mz"]
         self.force_columns = (["t"] + [f"F{a}" for a in axes] + moments
@@ -233,18 +235,34 @@ class FlowMonitor(Monitor):
                                   (ob.mass_out - m_out0) / span, fluid_mass])
             self._flux_last = (sim.time, ob.mass_in, ob.mass_out)
 
+    def _lumping(self, sim: Simulation, body_id: int, surface: dict) -> np.ndarray:
+        """For each of a body's particles (identity order), the row of ``surface`` whose
+        particle is nearest to it in the body as built (as :class:`InterfaceRecorder` lumps):
+        decided on the built layout, not the current one, so that a resumed run whose body
+        has moved or bent lumps exactly as the original did."""
+        from coupling.runner import body_particle_sets
+
+        built = body_particle_sets(self.cfg)[body_id].position
+        members = sim.body_members(body_id)
+        if built.shape != (members.shape[0], sim.dim):
+            raise ValueError(f"body {body_id}: {built.shape[0]} particles as built, "
+                             f"{members.shape[0]} in the simulation")
+        on_surface = np.searchsorted(sim.particles.ident[members], surface["ident"])
+        return cKDTree(built[on_surface]).query(built)[1]
+
     def snapshot(self, sim: Simulation) -> None:
-        """Append the body-surface data at this time to ``body_surface_<name>.h5``."""
+        """Append the body-surface data at this time to ``body_surface_<name>.h5``. The
+        force of each of the body's inner particles is added to its nearest surface
+        particle's, so that the surface forces add up to the body's force."""
         p = sim.particles
         index_of = np.empty(int(p.ident.max()) + 1, dtype=np.int64)
         index_of[p.ident] = np.arange(p.count)
         for i, (name, _) in enumerate(self.cfg.bodies):
             surface = self.surfaces[i]
-            members, pressure_force, viscous_force = self.forces.particle_forces(i)
-            local = np.empty(int(p.ident.max()) + 1, dtype=np.int64)
-            local[p.ident[members]] = np.arange(members.shape[0])
+            _, pressure_force, viscous_force = self.forces.particle_forces(i)
             rows = index_of[surface["ident"]]
-            force = (pressure_force + viscous_force)[local[surface["ident"]]]
+            force = sum_by_group(self._surface_lump[i], pressure_force + viscous_force,
+                                 surface["ident"].shape[0])
             write_surface_frame(self.out_dir / f"body_surface_{name}.h5", sim.time,
                                 sim.step_count, p.position[rows], surface["normal"],
                                 surface["area"], sim.gauge_pressure()[rows], force,
@@ -398,7 +416,9 @@ def write_surface_frame(path: Path, t: float, step: int, particle_position: np.n
                 "(outward unit), area (m² in 3D, m per metre in 2D). Per frame: "
                 "particle_position (m), surface_position = particle_position + offset·normal "
                 "(m, on the body surface), pressure (Pa, Adami extrapolation), force (N, or "
-                "N/m in 2D, fluid on each particle: pressure and viscous)."
+                "N/m in 2D, pressure and viscous: the fluid's force on each surface particle "
+                "plus that on the inner body particles nearest to it, so that they add up to "
+                "the body's force)."
             )
             f.create_dataset("normal", data=normal)
             f.create_dataset("area", data=area)

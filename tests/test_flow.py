@@ -410,3 +410,34 @@ def test_a_tank_counts_fluid_in_its_walls_but_not_over_them(tmp_path):
     monitor = make_monitor(cfg, tmp_path, None)
     monitor.snapshot(sim)
     assert monitor.fluid_in_walls_max == 1
+
+
+def test_the_surface_file_forces_add_up_to_the_body_force(tmp_path):
+    """body_surface_<body>.h5's ``force``: each inner particle's force is added to its nearest
+    surface particle's, so the surface forces add up to the body's force (Wendland C2 with
+    h = 2 dp reaches the inner rings, which take a large part of it). A flow through the DFG
+    channel at D/10 with a pressure gradient along it and a sheared velocity."""
+    from coupling.config import load_case
+    from coupling.flow_monitors import read_surface_frames
+    from coupling.monitors import make_monitor
+    from coupling.runner import build_simulation
+
+    cfg = load_case(CASES / "dfg-2d-1", ["fluid.dp=0.01", "output.snapshots=false"])
+    sim = build_simulation(cfg)
+    p = sim.particles
+    fluid = p.kind == FLUID
+    p.velocity[fluid, 0] = 0.3 * p.position[fluid, 1] / 0.41
+    p.pressure[fluid] += 20.0 * (2.2 - p.position[fluid, 0])
+    sim.start()
+    monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
+    monitor.snapshot(sim)
+    _, pressure, viscous = monitor.forces.particle_forces(0)
+    total = (pressure + viscous).sum(axis=0)
+    _, frames = read_surface_frames(tmp_path / "body_surface_cylinder.h5")
+    surface_force = frames[-1]["force"]
+    assert abs(total[0]) > 1e-3
+    np.testing.assert_allclose(surface_force.sum(axis=0), total, rtol=1e-10, atol=1e-12)
+    members = sim.body_members(0)
+    outer = np.isin(p.ident[members], sim.body_surfaces[0]["ident"])
+    outer_share = (pressure + viscous)[outer, 0].sum() / total[0]
+    assert abs(outer_share - 1.0) > 0.05, outer_share  # the inner rings do carry a part
