@@ -657,12 +657,9 @@ def test_re200_resolution_section_takes_a_fourth_run():
     from coupling.flow_report import RE200_RESOLUTION_10D, resolution_section
 
     runs_dir = Path(__file__).resolve().parents[1] / "docs" / "runs"
-    recorded = {}
-    for name in (*RE200_RESOLUTION_10D.values(), "cylinder-re200", "cylinder-re200-d-over-dp-15"):
-        path = runs_dir / name / "summary.json"
-        recorded[name] = json.loads(path.read_text()) if path.exists() else None
-    if any(recorded[n] is None for n in list(RE200_RESOLUTION_10D.values())[:3]):
-        pytest.skip("the recorded Re 200 10 D runs are not in docs/runs")
+    recorded = {name: json.loads((runs_dir / name / "summary.json").read_text())
+                for name in (*list(RE200_RESOLUTION_10D.values())[:3], "cylinder-re200",
+                             "cylinder-re200-d-over-dp-15")}
 
     def section(runs: dict) -> str:
         lines: list[str] = []
