@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling.flow_report import dp_per_d, scheme_label
+from coupling.flow_report import dp_per_d, scheme_label, wall_time
 from coupling.force_analysis import FEW_INDEPENDENT_SAMPLES, window_mean_uncertainty
 
 VIV_REDUCED_VELOCITIES = (3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
@@ -36,14 +36,6 @@ def loaded_runs(lines: list[str], load, missing, names):
                          f"t = {s.get('simulated_time_s', float('nan')):.4g} s) |")
             continue
         yield name, s
-
-
-def wall_time(summary: dict) -> str:
-    """The run's wall time, saying which part of the steps it covers when it was resumed."""
-    wall = f"{summary['wall_time_s']:.0f} s"
-    if summary.get("steps_this_run", summary["steps"]) < summary["steps"]:
-        wall += f" (resumed: the last {summary['steps_this_run']} of {summary['steps']} steps)"
-    return wall
 
 
 def added_mass_section(lines, load, missing, rev) -> None:

@@ -32,7 +32,7 @@ from fluid.forces import BodyForces
 from fluid.particles import FLUID
 from fluid.simulation import Simulation
 
-SURFACE_FORMAT_VERSION = 1
+SURFACE_FORMAT_VERSION = 2  # 2: the inner body particles' forces lumped onto the surface
 
 
 def body_reference(cfg: CaseConfig, body) -> tuple[float, float]:
@@ -132,7 +132,7 @@ class FlowMonitor(Monitor):
         # or the last resume): a leak shows here, and in run.log, long before it destabilises
         # the run (the 3D pier at D/5 leaked for ~0.5 s before its density guard fired).
         self.fluid_inside_max = [0] * len(cfg.bodies)
-        self._surface_lump = [self._lumping(sim, i, surfaces[i]) for i in range(len(cfg.bodies))]
+        self._surface_lump = self._lumpings(sim, surfaces, check_layout=resume_time is None)
         axes = "xyz"[: cfg.dim]
         moments = ["Mz"] if cfg.dim == 2 else ["Mx", "My", "Mz"]
         self.force_columns = (["t"] + [f"F{a}" for a in axes] + moments
@@ -235,20 +235,28 @@ class FlowMonitor(Monitor):
                                   (ob.mass_out - m_out0) / span, fluid_mass])
             self._flux_last = (sim.time, ob.mass_in, ob.mass_out)
 
-    def _lumping(self, sim: Simulation, body_id: int, surface: dict) -> np.ndarray:
-        """For each of a body's particles (identity order), the row of ``surface`` whose
-        particle is nearest to it in the body as built (as :class:`InterfaceRecorder` lumps):
-        decided on the built layout, not the current one, so that a resumed run whose body
-        has moved or bent lumps exactly as the original did."""
+    def _lumpings(self, sim: Simulation, surfaces: list[dict],
+                  check_layout: bool) -> list[np.ndarray]:
+        """Per body, for each of its particles (identity order), the row of its surface whose
+        particle is nearest to it in the body as built: decided on the built layout, not the
+        current one, so that a resumed run whose body has moved or bent lumps exactly as the
+        original did. ``check_layout`` (a fresh start, where the bodies are as built) checks
+        that the built layout is the simulation's, body by body."""
         from coupling.runner import body_particle_sets
 
-        built = body_particle_sets(self.cfg)[body_id].position
-        members = sim.body_members(body_id)
-        if built.shape != (members.shape[0], sim.dim):
-            raise ValueError(f"body {body_id}: {built.shape[0]} particles as built, "
-                             f"{members.shape[0]} in the simulation")
-        on_surface = np.searchsorted(sim.particles.ident[members], surface["ident"])
-        return cKDTree(built[on_surface]).query(built)[1]
+        lumps = []
+        for body_id, built_set in enumerate(body_particle_sets(self.cfg)):
+            built = built_set.position
+            members = sim.body_members(body_id)
+            current = sim.particles.position[members]
+            if built.shape != current.shape or (
+                    check_layout and not np.allclose(built, current, rtol=0.0, atol=1e-12)):
+                raise ValueError(f"body {self.cfg.bodies[body_id][0]!r}: its particles as built "
+                                 "are not the simulation's (in identity order)")
+            on_surface = np.searchsorted(sim.particles.ident[members],
+                                         surfaces[body_id]["ident"])
+            lumps.append(cKDTree(built[on_surface]).query(built)[1])
+        return lumps
 
     def snapshot(self, sim: Simulation) -> None:
         """Append the body-surface data at this time to ``body_surface_<name>.h5``. The
@@ -407,8 +415,17 @@ def oscillation_coefficients(cfg: CaseConfig, body, data, window) -> dict:
 def write_surface_frame(path: Path, t: float, step: int, particle_position: np.ndarray,
                         normal: np.ndarray, area: np.ndarray, pressure: np.ndarray,
                         force: np.ndarray, offset: float) -> None:
-    """Append one frame of body-surface data (see the README, "Body-surface output")."""
+    """Append one frame of body-surface data (see the README, "Body-surface output"). Each
+    frame says whether its forces are lumped (attribute ``force_lumped``): a run started
+    before format 2 and resumed after it writes a file of format 1 whose later frames are."""
     with h5py.File(path, "a") as f:
+        if "normal" in f and f.attrs.get("format_version") != SURFACE_FORMAT_VERSION and (
+                "mixed_from_time" not in f.attrs):
+            f.attrs["mixed_from_time"] = t
+            logging.getLogger("sphfsi").warning(
+                "%s is of surface format %s: its frames from t = %.6g s on (attribute "
+                "force_lumped) hold the lumped forces of format %d", path.name,
+                f.attrs.get("format_version"), t, SURFACE_FORMAT_VERSION)
         if "normal" not in f:
             f.attrs["format_version"] = SURFACE_FORMAT_VERSION
             f.attrs["description"] = (
@@ -435,6 +452,7 @@ def write_surface_frame(path: Path, t: float, step: int, particle_position: np.n
         g.create_dataset("surface_position", data=particle_position + offset * normal)
         g.create_dataset("pressure", data=pressure)
         g.create_dataset("force", data=force)
+        g.attrs["force_lumped"] = True
 
 
 def read_surface_frames(path: Path) -> tuple[dict, list[dict]]:
@@ -446,6 +464,7 @@ def read_surface_frames(path: Path) -> tuple[dict, list[dict]]:
         for name in sorted(f["frames"]):
             g = f["frames"][name]
             frames.append({"time": float(g.attrs["time"]), "step": int(g.attrs["step"]),
+                           "force_lumped": bool(g.attrs.get("force_lumped", False)),
                            **{k: g[k][...] for k in g}})
     return static, frames
 

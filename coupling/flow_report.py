@@ -109,6 +109,20 @@ def scheme_label(summary: dict) -> str:
     return label
 
 
+def wall_time(summary: dict) -> str:
+    """The run's wall time, saying which part of the steps it covers when it was resumed and,
+    where its summary has it, the loop time of all its legs."""
+    wall = f"{summary['wall_time_s']:.0f} s"
+    steps = summary.get("steps")
+    if steps is not None and summary.get("steps_this_run", steps) < steps:
+        total = summary.get("loop_time_total_s")
+        every = (f"; {total:.0f} s of loop time in all" if total is not None
+                 and total > summary.get("loop_time_s", total) else "")
+        wall += (f" (resumed: the last {summary['steps_this_run']} of {summary['steps']} "
+                 f"steps{every})")
+    return wall
+
+
 def dp_per_d(summary: dict) -> float:
     cfg = summary["config"]
     diameter = next(iter(cfg["bodies"].values()))["diameter"]
@@ -152,7 +166,7 @@ def dfg_section(lines: list[str], load, missing, rev, pct, runs: Path | None = N
         lines.append(
             f"| {run} | {dp_per_d(s):.0f} | {scheme_label(s)} | {b['cd_mean']:.3f} | "
             f"{pct((b['cd_mean'] - 5.58) / 5.58)} | {b['cl_mean']:.4f} | {b['cl_rms']:.3f} | "
-            f"{pct(flux.get('imbalance_rel'))} | {s['wall_time_s']:.0f} s | {rev(s)} |")
+            f"{pct(flux.get('imbalance_rel'))} | {wall_time(s)} | {rev(s)} |")
     lines.append("")
     dfg_convergence(lines, load, pct, runs)
 
@@ -201,8 +215,10 @@ def dfg_convergence(lines: list[str], load, pct, runs_dir: Path | None = None) -
     if math.isfinite(fit["limit"]):
         text += (f"Observed order {fit['order']:.2f}; the Richardson limit is "
                  f"{fit['limit']:.3f}, {pct((fit['limit'] - 5.58) / 5.58)} from 5.58.")
+    elif (fine - medium) * (medium - coarse) < 0:
+        text += "The steps change sign, so there is no extrapolated limit."
     else:
-        text += "The steps do not shrink monotonically, so there is no extrapolated limit."
+        text += "The steps do not shrink, so there is no extrapolated limit."
     if runs_dir is not None:
         parts = [drag_parts(runs[k], runs_dir / DFG_RESOLUTION[k]) for k in sorted(runs)]
         if all(math.isfinite(p) for p, _ in parts):
@@ -384,7 +400,7 @@ def convergence_table(lines: list[str], load, rev, runs_dir: Path,
             cells += [crossing_cell(s, runs_dir / names[per_d]),
                       _num(corrected_coefficients(s)["strouhal"], ".4f")]
         lines.append(f"| {dp_per_d(s):.0f} | {s['particles']['total']:,} | {' | '.join(cells)} | "
-                     f"{s['wall_time_s']:.0f} s | {rev(s)} |")
+                     f"{wall_time(s)} | {rev(s)} |")
         previous = values
     return by_per_d
 

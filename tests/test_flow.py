@@ -6,6 +6,7 @@ import json
 import logging
 import math
 
+import h5py
 import numpy as np
 import pytest
 
@@ -413,10 +414,12 @@ def test_a_tank_counts_fluid_in_its_walls_but_not_over_them(tmp_path):
 
 
 def test_the_surface_file_forces_add_up_to_the_body_force(tmp_path):
-    """body_surface_<body>.h5's ``force``: each inner particle's force is added to its nearest
-    surface particle's, so the surface forces add up to the body's force (Wendland C2 with
-    h = 2 dp reaches the inner rings, which take a large part of it). A flow through the DFG
-    channel at D/10 with a pressure gradient along it and a sheared velocity."""
+    """body_surface_<body>.h5's ``force`` (format 2): each inner particle's force is added to
+    its nearest surface particle's, so the surface forces add up to the body's force
+    (Wendland C2 with h = 2 dp reaches the inner rings, which take a large part of it). A flow
+    through the DFG channel at D/10 with a pressure gradient along it and a sheared velocity.
+    Appending to a file of format 1 (a run resumed across the change) marks where its lumped
+    frames begin."""
     from coupling.config import load_case
     from coupling.flow_monitors import read_surface_frames
     from coupling.monitors import make_monitor
@@ -427,16 +430,27 @@ def test_the_surface_file_forces_add_up_to_the_body_force(tmp_path):
     p = sim.particles
     fluid = p.kind == FLUID
     p.velocity[fluid, 0] = 0.3 * p.position[fluid, 1] / 0.41
-    p.pressure[fluid] += 20.0 * (2.2 - p.position[fluid, 0])
-    sim.start()
+    sim.start()  # evaluates the pressure from the density: the gradient goes in after it
+    p.pressure[fluid] += 2000.0 * (2.2 - p.position[fluid, 0])
     monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
     monitor.snapshot(sim)
     _, pressure, viscous = monitor.forces.particle_forces(0)
     total = (pressure + viscous).sum(axis=0)
-    _, frames = read_surface_frames(tmp_path / "body_surface_cylinder.h5")
+    path = tmp_path / "body_surface_cylinder.h5"
+    _, frames = read_surface_frames(path)
     surface_force = frames[-1]["force"]
-    assert abs(total[0]) > 1e-3
+    assert frames[-1]["force_lumped"]
+    assert abs(pressure.sum(axis=0)[0]) > 0.1 * abs(total[0]) > 1e-4
     np.testing.assert_allclose(surface_force.sum(axis=0), total, rtol=1e-10, atol=1e-12)
+    with h5py.File(path, "a") as f:
+        assert f.attrs["format_version"] == 2
+        f.attrs["format_version"] = 1
+    sim.time += 0.5
+    monitor.snapshot(sim)
+    _, frames = read_surface_frames(path)
+    with h5py.File(path, "r") as f:
+        assert f.attrs["mixed_from_time"] == pytest.approx(sim.time)
+    assert len(frames) == 2 and frames[-1]["force_lumped"]
     members = sim.body_members(0)
     outer = np.isin(p.ident[members], sim.body_surfaces[0]["ident"])
     outer_share = (pressure + viscous)[outer, 0].sum() / total[0]

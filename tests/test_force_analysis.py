@@ -697,3 +697,17 @@ def test_drag_parts_split_the_mean_cd_over_the_window(tmp_path):
     assert pressure == pytest.approx(3.0, rel=1e-12)
     assert viscous == pytest.approx(2.0, rel=1e-12)
     assert all(math.isnan(x) for x in drag_parts(summary, tmp_path / "absent"))
+
+
+def test_wall_time_of_a_resumed_run_gives_every_legs_loop_time():
+    """A resumed run's table cell: its last leg's wall time, the steps it covers, and the loop
+    time of all its legs where the summary has it; a run in one leg shows its wall time only."""
+    from coupling.flow_report import wall_time
+
+    resumed = {"wall_time_s": 1859.4, "steps": 25104, "steps_this_run": 6813,
+               "loop_time_s": 1850.0, "loop_time_total_s": 6583.7}
+    assert wall_time(resumed) == ("1859 s (resumed: the last 6813 of 25104 steps; 6584 s of "
+                                  "loop time in all)")
+    assert wall_time({**resumed, "loop_time_total_s": 1850.0}) == (
+        "1859 s (resumed: the last 6813 of 25104 steps)")
+    assert wall_time({"wall_time_s": 746.2, "steps": 16380}) == "746 s"

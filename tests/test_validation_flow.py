@@ -221,20 +221,22 @@ def test_dfg_convergence_runs(per_d, scheme):
 DFG_FIRST_ORDER_STEP_RATIO = 0.5
 
 
-# Set before the D/40 run (D/10 and D/20 are recorded: cD 5.380 and 5.451, -3.6 % and -2.3 %;
+# Set in 7d5e040, before the D/40 run, and narrowed in cdad51b, 5 min after the run had started (t =
+# 0.3 s of 8; no result seen). D/10 and D/20 are recorded: cD 5.380 and 5.451, -3.6 % and -2.3 %;
 # the same scheme without shifting gave 5.229 at D/20, so the shifting raises cD by about 0.22
-# there). If the D/10-D/20 step (+0.072) is a first-order error's, D/40 gives 5.487 (-1.7 %)
-# and the converged value is about 5.52 (-1.0 %); the shifting's share of cD and the kernel's
-# smoothing of the no-slip layer both shrink with dp but pull cD in opposite directions, so the
-# step could also be smaller than first order predicts. Predicted: cD 5.46-5.49 at D/40 (within
-# 3 %, nearer 5.58 than D/20), a step of +0.01 to +0.036 (the steps-shrink test passes; it
-# fails for a step above 0.0358, cD above 5.487, which is the likelier miss of the three
-# predictions), the cL mean 0.010-0.03 (D/10 0.014, D/20 0.027: not monotone, so no test),
-# the mass-flux imbalance within 2 %. (A helper's review before the run found that the first
-# version of this comment predicted a step of up to +0.07, which contradicts a pass.)
+# there. If the D/10-D/20 step (+0.072) is a first-order error's, D/40 gives 5.487 (-1.7 %) and the
+# converged value is about 5.52 (-1.0 %); the shifting's share of cD and the kernel's smoothing of
+# the no-slip layer both shrink with dp but pull cD in opposite directions, so the step could also
+# be smaller than first order predicts. Predicted: cD 5.46-5.49 at D/40 (within 3 %, nearer 5.58
+# than D/20), a step of +0.01 to +0.036 (the steps-shrink test passes; it fails for a step above
+# 0.0358, cD above 5.487, which is the likelier miss of the three predictions), the cL mean
+# 0.010-0.03 (D/10 0.014, D/20 0.027: not monotone, so no test), the mass-flux imbalance within 2 %.
+# (A helper's review, before any result, found that the first version of this comment predicted a
+# step of up to +0.07, which contradicts a pass.)
 @pytest.mark.validate
 def test_dfg_d_over_dp_40_within_target():
-    """The finest DFG run: cD within 3 % of 5.58, as the case is at D/20."""
+    """The finest DFG run: cD within 3 % of 5.58, as the case is at D/20. Measured (8d1d792):
+    5.4511, -2.3 %."""
     assert abs(body(dfg_resolution_run(40))["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
 
@@ -245,19 +247,23 @@ def test_dfg_d_over_dp_40_within_target():
     "cD 5.4511 (-2.31 %), against 5.4513 (-2.31 %) at D/20 and 5.3797 at D/10. The D/20-D/40 "
     "step, -0.0002, is within its target (at most 0.5 times the D/10-D/20 step, +0.0717), "
     "but the error against 5.58 is not smaller at D/40 (0.1289 against 0.1287): the second "
-    "condition misses by 0.0002. Predicted before the run: cD 5.46-5.49, a step of +0.01 to "
-    "+0.036, nearer 5.58. Suspected cause: the total is flat because two parts that are not "
-    "converged cancel. Over the same window the pressure part of cD is 3.3147, 3.4261, "
-    "3.4640 at D/10, D/20, D/40 (steps +0.111 and +0.038, ratio 0.34) and the viscous part "
-    "2.0650, 2.0252, 1.9871 (steps -0.040 and -0.038, ratio 0.96: it falls as much at each "
-    "halving of dp, so it is not converging at these resolutions; docs/validation.md gives "
-    "both, from coupling.flow_report.drag_parts). The front-back surface pressure difference "
-    "is 0.100, 0.108, 0.111 m^2/s^2 (means of the 6, 7 and 8 s frames), still rising towards "
-    "the published 0.1172-0.1176 (Schafer & Turek 1996; not in ../shared/references), so the "
-    "pressure part is not converged either. So D/40's -2.3 % is not a converged error. The "
-    "suspects for the viscous drift are the wall shear of the Morris term against Adami's "
-    "extrapolated wall velocity, and the Lind shifting near the body (without it cD was "
-    "0.22 lower at D/20)."))
+    "condition misses by 0.0002, about a tenth of the window means' own scatter (0.5 s block "
+    "means over 6-8 s have a standard error of about 0.003 at D/40 and 0.0025 at D/20), so "
+    "this condition is decided by noise, and a small change of numerics could turn this "
+    "strict xfail into an XPASS. Predicted before any result: cD 5.46-5.49, a step of +0.01 "
+    "to +0.036, nearer 5.58; the measured cD and step are both below those ranges. What the "
+    "split shows: over the same window the pressure part of cD is 3.3147, 3.4261, 3.4640 at "
+    "D/10, D/20, D/40 (steps +0.111 and +0.038, ratio 0.34: converging, at an observed order "
+    "of about 1.6 towards about 3.48) and the viscous part 2.0650, 2.0252, 1.9871 (steps "
+    "-0.040 and -0.038, ratio 0.96: not converging at these resolutions); from D/20 to D/40 "
+    "the two steps cancel (docs/validation.md gives both, from "
+    "coupling.flow_report.drag_parts). So the total's flat last step is not evidence of "
+    "convergence. Suspected cause of the viscous part's drift, not tested: the wall shear of "
+    "the Morris term against Adami's extrapolated wall velocity, or the Lind shifting near the "
+    "body (without it cD was 0.22 lower at D/20). For the record, the boundary particles' "
+    "(Adami-extrapolated, dp/2 inside the surface) front-back pressure difference is 0.100, "
+    "0.108, 0.111 m^2/s^2 (means of the 6, 7 and 8 s frames), rising towards the published "
+    "0.1172-0.1176 (Schäfer & Turek 1996; not in ../shared/references)."))
 def test_dfg_refinement_steps_shrink():
     """Convergence in D/dp: the change in cD from D/20 to D/40 is at most
     DFG_FIRST_ORDER_STEP_RATIO times the change from D/10 to D/20 (signs not compared), and
