@@ -151,21 +151,27 @@ def dfg_section(lines: list[str], load, missing, rev, pct, runs: Path | None = N
               "cD = 2F_D/(ρŪ²D) against 5.58 (target: within 3 %); cL for reference "
               "(0.0104–0.0110).", "",
               "A `-cubic` row is the same run with the first scheme (cubic spline, h = 1.3 dp, "
-              "no shifting).", "",
-              "| run | D/dp | scheme | cD | error | cL mean | cL rms (noise) | "
-              "mass-flux imbalance | wall time | commit |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "no shifting), a `-noshift` row the case's scheme without its shifting. cD's "
+              "pressure and viscous parts are over the same window (the pressure force's share "
+              "of the mean drag, `coupling.flow_report.drag_parts`).", "",
+              "| run | D/dp | scheme | cD | error | pressure part | viscous part | cL mean | "
+              "cL rms (noise) | mass-flux imbalance | wall time | commit |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    optional = (f"{DFG_RESOLUTION[10]}-noshift", f"{DFG_RESOLUTION[20]}-noshift")
     for run in (DFG_RESOLUTION[20], f"{DFG_RESOLUTION[20]}-cubic", DFG_RESOLUTION[10],
-                f"{DFG_RESOLUTION[10]}-cubic", DFG_RESOLUTION[40]):
+                f"{DFG_RESOLUTION[10]}-cubic", DFG_RESOLUTION[40], *optional):
         s = load(run)
         if s is None:
-            lines.append(missing(run))
+            if run not in optional:
+                lines.append(missing(run))
             continue
         b = s["metrics"]["bodies"]["cylinder"]
         flux = s["metrics"].get("mass_flux", {})
+        parts = drag_parts(s, runs / run) if runs is not None else (math.nan, math.nan)
         lines.append(
             f"| {run} | {dp_per_d(s):.0f} | {scheme_label(s)} | {b['cd_mean']:.3f} | "
-            f"{pct((b['cd_mean'] - 5.58) / 5.58)} | {b['cl_mean']:.4f} | {b['cl_rms']:.3f} | "
+            f"{pct((b['cd_mean'] - 5.58) / 5.58)} | {_num(parts[0], '.4f')} | "
+            f"{_num(parts[1], '.4f')} | {b['cl_mean']:.4f} | {b['cl_rms']:.3f} | "
             f"{pct(flux.get('imbalance_rel'))} | {wall_time(s)} | {rev(s)} |")
     lines.append("")
     dfg_convergence(lines, load, pct, runs)

@@ -216,6 +216,34 @@ def test_dfg_convergence_runs(per_d, scheme):
     assert abs(s["metrics"]["mass_flux"]["imbalance_rel"]) < 0.02
 
 
+#: Why the case's scheme without its shifting misses 5.58, and what the runs show about the
+#: viscous part's drift in D/dp (measured after the D/40 result, at clean 920f9f9).
+DFG_NO_SHIFTING_MEASURED = (
+    "Measured without the Lind shifting (Wendland C2, h = 2 dp; docs/runs/"
+    "dfg-2d-1-d-over-dp-10-noshift, 147 s, and dfg-2d-1-noshift, 924 s, clean 920f9f9; over "
+    "6-8 s): cD 4.9641 (-11.0 %) at D/10 and 5.2285 (-6.3 %) at D/20, against 5.3797 and "
+    "5.4513 with it. Target: within 3 % of 5.58, as for the case. Not predicted: an "
+    "experiment run after the D/40 result. Pressure part 2.8780 and 3.1936, viscous part "
+    "2.0861 and 2.0349 (with the shifting 3.3147, 3.4261 and 2.0650, 2.0252). So the shifting "
+    "raises the pressure part by 0.437 at D/10 and 0.232 at D/20, about halving with dp as a "
+    "first-order term would, and leaves the viscous part nearly alone (-0.021, -0.010): the "
+    "viscous part falls with dp without the shifting too (-0.051 from D/10 to D/20, against "
+    "-0.040 with it), so the shifting is not the cause of that drift. Suspected cause of the "
+    "miss: without the shifting the particle disorder near the body lowers the pressure "
+    "drag, by an amount that shrinks with dp.")
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=DFG_NO_SHIFTING_MEASURED)
+@pytest.mark.parametrize("per_d", [10, 20])
+def test_dfg_case_scheme_without_shifting(per_d):
+    """The case's scheme without its shifting (kept so that its rows in docs/validation.md
+    stay checked runs): cD within 3 % of 5.58, as the case is with it."""
+    s = run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-noshift",
+                 f"fluid.dp={dfg_dp(per_d)}", "fluid.shifting=none", NO_SNAPSHOTS)
+    assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
+
+
 #: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
 #: (1/20 - 1/40) / (1/10 - 1/20); a second-order one shrinks to 0.25
 DFG_FIRST_ORDER_STEP_RATIO = 0.5
@@ -259,8 +287,9 @@ def test_dfg_d_over_dp_40_within_target():
     "the two steps cancel (docs/validation.md gives both, from "
     "coupling.flow_report.drag_parts). So the total's flat last step is not evidence of "
     "convergence. Suspected cause of the viscous part's drift, not tested: the wall shear of "
-    "the Morris term against Adami's extrapolated wall velocity, or the Lind shifting near the "
-    "body (without it cD was 0.22 lower at D/20). For the record, the boundary particles' "
+    "the Morris term against Adami's extrapolated wall velocity; not the Lind shifting, "
+    "without which the viscous part falls too (-0.051 from D/10 to D/20; "
+    "test_dfg_case_scheme_without_shifting). For the record, the boundary particles' "
     "(Adami-extrapolated, dp/2 inside the surface) front-back pressure difference is 0.100, "
     "0.108, 0.111 m^2/s^2 (means of the 6, 7 and 8 s frames), rising towards the published "
     "0.1172-0.1176 (Schäfer & Turek 1996; not in ../shared/references)."))
