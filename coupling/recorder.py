@@ -4,9 +4,9 @@ The force on a body is the momentum its particles take from the fluid in the pai
 :mod:`fluid.forces`). The fluid reaches the body's inner rings too, so the force of every body
 particle is lumped onto the surface particle nearest to it (in the body's initial layout): the
 surface forces then add up exactly to the body force of ``forces_<body>.csv`` (in 3D, to that
-of the part above the structure's origin: the particles below the bed are dropped). Each frame is the
-time mean over its interval (the step-to-step acoustic noise of weakly compressible SPH averages
-out), written at the body surface (particle position + dp/2 along the normal), in the
+of the part above the structure's origin: the particles below the bed are dropped). Each frame
+is the time mean over its interval (the step-to-step acoustic noise of weakly compressible SPH
+averages out), written at the body surface (particle position + dp/2 along the normal), in the
 structure's coordinates.
 """
 
