@@ -151,13 +151,16 @@ def dfg_section(lines: list[str], load, missing, rev, pct, runs: Path | None = N
               "cD = 2F_D/(ρŪ²D) against 5.58 (target: within 3 %); cL for reference "
               "(0.0104–0.0110).", "",
               "A `-cubic` row is the same run with the first scheme (cubic spline, h = 1.3 dp, "
-              "no shifting), a `-noshift` row the case's scheme without its shifting. cD's "
+              "no shifting), a `-noshift` row the case's scheme without its shifting, a `-dbc` "
+              "row the case's scheme with DBC walls (the wall particles' own velocity, zero, "
+              "in the viscous term) instead of Adami's. cD's "
               "pressure and viscous parts are over the same window (the pressure force's share "
               "of the mean drag, `coupling.flow_report.drag_parts`).", "",
               "| run | D/dp | scheme | cD | error | pressure part | viscous part | cL mean | "
               "cL rms (noise) | mass-flux imbalance | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    optional = (f"{DFG_RESOLUTION[10]}-noshift", f"{DFG_RESOLUTION[20]}-noshift")
+    optional = tuple(f"{DFG_RESOLUTION[per_d]}-{variant}" for variant in ("noshift", "dbc")
+                     for per_d in (10, 20))
     for run in (DFG_RESOLUTION[20], f"{DFG_RESOLUTION[20]}-cubic", DFG_RESOLUTION[10],
                 f"{DFG_RESOLUTION[10]}-cubic", DFG_RESOLUTION[40], *optional):
         s = load(run)

@@ -244,6 +244,32 @@ def test_dfg_case_scheme_without_shifting(per_d):
     assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
 
+#: The case's scheme with DBC walls instead of Adami's (measured after the D/40 result, at
+#: clean d79b6aa): what another wall treatment's viscous part does with dp.
+DFG_DBC_MEASURED = (
+    "Measured with DBC walls (the body and channel walls; Wendland C2, h = 2 dp, Lind "
+    "shifting; docs/runs/dfg-2d-1-d-over-dp-10-dbc, 142 s, and dfg-2d-1-dbc, 974 s, clean "
+    "d79b6aa; over 6-8 s): cD 4.0385 (-27.6 %) at D/10 and 4.8088 (-13.8 %) at D/20. "
+    "Target: within 3 % of 5.58, as for the case. Not predicted: an experiment run after the "
+    "D/40 result. Pressure part 2.6032 and 3.1435, viscous part 1.4352 and 1.6653: the "
+    "viscous part rises with dp (+0.230), from below, where Adami's walls give 2.0650 and "
+    "2.0252, falling from above. Suspected cause of the miss: a DBC wall's particles carry "
+    "their own (zero) velocity into the viscous term, so the shear across the first "
+    "particle gap is under-estimated, by an amount that shrinks with dp, and their own "
+    "density sets a repulsive pressure layer that lowers the pressure drag.")
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=DFG_DBC_MEASURED)
+@pytest.mark.parametrize("per_d", [10, 20])
+def test_dfg_case_scheme_with_dbc_walls(per_d):
+    """The case's scheme with DBC walls (kept so that its rows in docs/validation.md stay
+    checked runs): cD within 3 % of 5.58, as the case is with Adami's walls."""
+    s = run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-dbc",
+                 f"fluid.dp={dfg_dp(per_d)}", "walls.type=dbc", NO_SNAPSHOTS)
+    assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
+
+
 #: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
 #: (1/20 - 1/40) / (1/10 - 1/20); a second-order one shrinks to 0.25
 DFG_FIRST_ORDER_STEP_RATIO = 0.5
@@ -289,7 +315,11 @@ def test_dfg_d_over_dp_40_within_target():
     "convergence. Suspected cause of the viscous part's drift, not tested: the wall shear of "
     "the Morris term against Adami's extrapolated wall velocity; not the Lind shifting, "
     "without which the viscous part falls too (-0.051 from D/10 to D/20; "
-    "test_dfg_case_scheme_without_shifting). For the record, the boundary particles' "
+    "test_dfg_case_scheme_without_shifting). With DBC walls the viscous part rises instead "
+    "(1.4352, 1.6653 at D/10, D/20; test_dfg_case_scheme_with_dbc_walls): the two wall "
+    "treatments approach from opposite sides, so if each stays monotone the viscous part's "
+    "limit is at most 1.987, and with the pressure part's extrapolated 3.48 cD's is at most "
+    "about 5.47 (-2.0 %): the converged error may be larger than D/40's. For the record, the boundary particles' "
     "(Adami-extrapolated, dp/2 inside the surface) front-back pressure difference is 0.100, "
     "0.108, 0.111 m^2/s^2 (means of the 6, 7 and 8 s frames), rising towards the published "
     "0.1172-0.1176 (Schäfer & Turek 1996; not in ../shared/references)."))
