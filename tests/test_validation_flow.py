@@ -319,8 +319,9 @@ def test_dfg_d_over_dp_40_within_target():
     "(1.4352, 1.6653 at D/10, D/20; test_dfg_case_scheme_with_dbc_walls): the two wall "
     "treatments approach from opposite sides, so if each stays monotone the viscous part's "
     "limit is at most 1.987, and with the pressure part's extrapolated 3.48 cD's is at most "
-    "about 5.47 (-2.0 %): the converged error may be larger than D/40's. For the record, the boundary particles' "
-    "(Adami-extrapolated, dp/2 inside the surface) front-back pressure difference is 0.100, "
+    "about 5.47 (-2.0 %): the converged error may be larger than D/40's. For the record, the "
+    "boundary particles' (Adami-extrapolated, dp/2 inside the surface) front-back pressure "
+    "difference is 0.100, "
     "0.108, 0.111 m^2/s^2 (means of the 6, 7 and 8 s frames), rising towards the published "
     "0.1172-0.1176 (Schäfer & Turek 1996; not in ../shared/references)."))
 def test_dfg_refinement_steps_shrink():
