@@ -99,13 +99,17 @@ def _band_mark(value, band) -> str:
 
 
 def scheme_label(summary: dict) -> str:
-    """The kernel, h/dp and shifting a run used: the scheme matters as much as D/dp here."""
+    """The kernel, h/dp and shifting a run used, and its wall type where it is not Adami's:
+    the scheme matters as much as D/dp here."""
     fluid = summary["config"]["fluid"]
     kernel = {"cubic_spline": "cubic", "wendland_c2": "Wendland C2"}.get(fluid["kernel"],
                                                                          fluid["kernel"])
     label = f"{kernel}, h = {fluid['h_factor']:g} dp, shifting {fluid['shifting']}"
     if any(body.get("two_sided") for body in summary["config"].get("bodies", {}).values()):
         label += ", two-sided body"
+    walls = summary["config"].get("walls", {}).get("type", "adami")
+    if walls != "adami":
+        label += f", {walls.upper()} walls"
     return label
 
 

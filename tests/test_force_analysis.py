@@ -711,3 +711,16 @@ def test_wall_time_of_a_resumed_run_gives_every_legs_loop_time():
     assert wall_time({**resumed, "loop_time_total_s": 1850.0}) == (
         "1859 s (resumed: the last 6813 of 25104 steps)")
     assert wall_time({"wall_time_s": 746.2, "steps": 16380}) == "746 s"
+
+
+def test_scheme_label_names_what_differs_from_the_default_walls_and_body():
+    """The report's scheme cell: kernel, h/dp and shifting, plus a two-sided body and a wall
+    type other than Adami's when a run has them."""
+    from coupling.flow_report import scheme_label
+
+    fluid = {"kernel": "wendland_c2", "h_factor": 2.0, "shifting": "lind"}
+    plain = {"config": {"fluid": fluid, "walls": {"type": "adami"}, "bodies": {"c": {}}}}
+    assert scheme_label(plain) == "Wendland C2, h = 2 dp, shifting lind"
+    dbc = {"config": {"fluid": fluid, "walls": {"type": "dbc"},
+                      "bodies": {"c": {"two_sided": True}}}}
+    assert scheme_label(dbc) == "Wendland C2, h = 2 dp, shifting lind, two-sided body, DBC walls"
