@@ -276,7 +276,7 @@ DFG_FIRST_ORDER_STEP_RATIO = 0.5
 
 
 # Set in 7d5e040, before the D/40 run, and narrowed in cdad51b, 5 min after the run had started (t =
-# 0.3 s of 8; no result seen). D/10 and D/20 are recorded: cD 5.380 and 5.451, -3.6 % and -2.3 %;
+# 0.5 s of 8; no result seen). D/10 and D/20 are recorded: cD 5.380 and 5.451, -3.6 % and -2.3 %;
 # the same scheme without shifting gave 5.229 at D/20, so the shifting raises cD by about 0.22
 # there. If the D/10-D/20 step (+0.072) is a first-order error's, D/40 gives 5.487 (-1.7 %) and the
 # converged value is about 5.52 (-1.0 %); the shifting's share of cD and the kernel's smoothing of
@@ -322,7 +322,7 @@ def test_dfg_d_over_dp_40_within_target():
     "about 5.47 (-2.0 %): the converged error may be larger than D/40's. For the record, the "
     "boundary particles' (Adami-extrapolated, dp/2 inside the surface) front-back pressure "
     "difference is 0.100, "
-    "0.108, 0.111 m^2/s^2 (means of the 6, 7 and 8 s frames), rising towards the published "
+    "0.108, 0.1115 m^2/s^2 (means of the 6, 7 and 8 s frames), rising towards the published "
     "0.1172-0.1176 (Schäfer & Turek 1996; not in ../shared/references)."))
 def test_dfg_refinement_steps_shrink():
     """Convergence in D/dp: the change in cD from D/20 to D/40 is at most
@@ -816,28 +816,27 @@ def test_cylinder_re200_last_refinement_step_within_a_quarter_band_at_10d(key):
 FIRST_ORDER_STEP_RATIO_D20_D25_D30 = 2 / 3
 
 
-# Set in ef66273, before the D/30 run (10 D across; D/15, D/20 and D/25 recorded), and
-# reworded after a review, before any D/30 result. The three runs' steps (D/15-D/20,
-# D/20-D/25) are +0.294 and +0.110 in Cd, +0.301 and +0.148 in the Cl amplitude, -0.0118
-# and -0.0024 in St: fitted as C - A dp^p through the three, observed orders of 2.8, 1.8 and
-# 5.0. Continued to D/30 with those orders, and with orders 1 and 2 (the range of the three
-# continuations): Cd +0.050 to +0.073 (1.496-1.519), the Cl amplitude +0.080 to +0.099
-# (0.775-0.794, above the band's 0.75), St -0.0007 to -0.0016 (0.2011-0.2021). Predicted:
-# - the steps-shrink test passes for all three; at the fitted orders the ratios are 0.46,
-#   0.57 and 0.29 against 2/3, which is the ratio of any first-order error, so it checks
-#   only that the local order is at least 1;
-# - the quarter-band test fails for the Cl amplitude (0.0625; it would pass only above a
-#   local order of about 3.2), passes for Cd (at the fitted order the step is 0.050, under
-#   0.0575; it fails below a local order of about 2.2, as at orders 1 and 2), and passes for
-#   St (0.0025).
-# Two caveats. The fit leans on D/15, which is pre-asymptotic in Cd and Cl (the test above),
-# so its orders are rough. And St's D/25-D/30 step is within about one standard error of the
-# difference of two four-cycle windows (0.0009, from the crossings' errors 0.0006 at D/25
-# and 0.0004 at D/20), so St's part of both tests cannot tell resolution from sampling. The
-# fitted limits (Cd 1.57, Cl amplitude about 1.0, at 10 % blockage, uncorrected) lie above the
-# unconfined bands; no test checks them. The run: about 227,000 particles and 53,000 steps,
-# some 3.1-3.5 h on the 2 cores (D/25 took 6486 s), beyond the issue's 2 h per production
-# run: it is a convergence check of D/20 and D/25, not a production run.
+# Set in ef66273, before the D/30 run (10 D across; D/15, D/20 and D/25 recorded), and reworded
+# after a review, before any D/30 result. The three runs' steps (D/15-D/20, D/20-D/25) are +0.294
+# and +0.110 in Cd, +0.301 and +0.148 in the Cl amplitude, -0.0118 and -0.0024 in St: fitted as C -
+# A dp^p through the three, observed orders of 2.8, 1.8 and 5.0. Continued to D/30 with those
+# orders, and with orders 1 and 2 (the range of the three continuations): Cd +0.050 to +0.073
+# (1.496-1.519), the Cl amplitude +0.080 to +0.099 (0.775-0.794, above the band's 0.75), St -0.0007
+# to -0.0016 (0.2011-0.2021). Predicted:
+# - the steps-shrink test passes for all three; at the fitted orders the ratios are 0.46, 0.57 and
+#   0.29 against 2/3, which is the ratio of any first-order error, so it checks only that the local
+#   order is at least 1;
+# - the quarter-band test fails for the Cl amplitude (0.0625; it would pass only above a local order
+#   of about 3.2), passes for Cd (at the fitted order the step is 0.050, under 0.0575; it fails
+#   below a local order of about 2.2, as at orders 1 and 2), and passes for St (0.0025).
+# Two caveats. The fit leans on D/15, which is pre-asymptotic in Cd and Cl (the test above), so its
+# orders are rough. And St's D/25-D/30 step is within about one standard error of the difference of
+# two four-cycle windows (about 0.0008, from the crossings' errors 0.0006 at D/25 and 0.0004 at
+# D/20; first printed as 0.0009), so St's part of both tests cannot tell resolution from sampling.
+# The fitted limits (Cd 1.57, Cl amplitude about 1.0, at 10 % blockage, uncorrected) lie above the
+# unconfined bands; no test checks them. The run: about 227,000 particles and 53,000-56,000 steps,
+# some 3.1-3.5 h on the 2 cores (D/25 took 6486 s), beyond the issue's 2 h per production run: it is
+# a convergence check of D/20 and D/25, not a production run.
 @pytest.mark.validate
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
 def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
