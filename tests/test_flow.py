@@ -455,3 +455,63 @@ def test_the_surface_file_forces_add_up_to_the_body_force(tmp_path):
     outer = np.isin(p.ident[members], sim.body_surfaces[0]["ident"])
     outer_share = (pressure + viscous)[outer, 0].sum() / total[0]
     assert abs(outer_share - 1.0) > 0.05, outer_share  # the inner rings do carry a part
+
+
+def _wall_shear_torque_ratio(per_d: int, *sets: str) -> float:
+    """The viscous torque that the pair loop puts on a cylinder at rest in the sheared ring
+    u_theta = a (r - R) (no slip at r = R), over its exact value 2 pi R^2 mu a per unit
+    length: a static check of the wall shear on a curved no-slip wall (Morris viscosity
+    against Adami's extrapolated wall velocity). The cylinder-re100 case in a 0.4 m box."""
+    from coupling.config import load_case
+    from coupling.runner import build_simulation
+    from fluid.forces import BodyForces
+
+    cfg = load_case(CASES / "cylinder-re100",
+                    [f"fluid.dp={0.1 / per_d}", "geometry.tank_size=[0.4,0.4]",
+                     "geometry.water_size=[0.4,0.4]", "bodies.cylinder.center=[0.2,0.2]",
+                     "output.snapshots=false", *sets])
+    sim = build_simulation(cfg)
+    p = sim.particles
+    centre, radius, shear = np.array([0.2, 0.2]), 0.05, 4.0
+    fluid = np.flatnonzero(p.kind == FLUID)
+    d = p.position[fluid, :2] - centre
+    r = np.hypot(d[:, 0], d[:, 1])
+    speed = shear * (r - radius)
+    p.velocity[fluid, 0] = -speed * d[:, 1] / r
+    p.velocity[fluid, 1] = speed * d[:, 0] / r
+    sim.start()
+    members, _, viscous = BodyForces(sim, [tuple(centre)]).particle_forces(0)
+    arm = p.position[members, :2] - centre
+    torque = float(np.sum(arm[:, 0] * viscous[:, 1] - arm[:, 1] * viscous[:, 0]))
+    mu = cfg.fluid.rho0 * cfg.fluid.nu
+    return torque / (2.0 * math.pi * radius**2 * mu * shear)
+
+
+#: What the static wall-shear check measures (tests/test_flow.py::_wall_shear_torque_ratio,
+#: measured after the DFG runs at clean 70d6e3e + this test).
+WALL_SHEAR_MEASURED = (
+    "Measured (the viscous torque over its exact value 2 pi R^2 mu a, a static evaluation of "
+    "the pair loop): with the case's scheme (Wendland C2, h = 2 dp, Adami no-slip walls) "
+    "0.7842, 0.8522, 0.8734, 0.8883 and 0.8876 at D/10, D/20, D/40, D/80 and D/160; with the "
+    "cubic spline (h = 1.3 dp) 0.7462, 0.7987, 0.8099 at D/10, D/20, D/40; with DBC walls "
+    "0.4012, 0.4364, 0.4471. Target: within 3 % of 1 at D/40. Not predicted: a check written "
+    "after the DFG runs showed the viscous part of cD drifting with dp. So the wall shear "
+    "converges to about 0.89 of the exact one, not to it: an 11 % deficit that does not "
+    "vanish as dp falls at a fixed h/dp, and at D/160 (h = R/40) the wall is nearly flat, so "
+    "it is not a curvature error. Suspected cause: the Morris Laplacian against Adami's "
+    "extrapolated wall velocity (2 v_w minus the fluid's Shepard mean around each wall "
+    "particle) is not a consistent extension of the velocity field across the wall: the "
+    "kernel-weighted fluid mean lies at a distance from the wall that is not the wall "
+    "particle's mirror image, an intrinsic error of such mirroring that Macia et al. 2011 "
+    "(Prog. Theor. Phys. 125, 1091) show need not vanish as h falls. DBC walls, which mirror "
+    "nothing, see about half the shear. In a given field it gives about a tenth too little "
+    "viscous force at a no-slip wall at any resolution; in a flow the near-wall velocity "
+    "adjusts to it, so its effect on a body's drag is not simply that, and it does not by "
+    "itself explain the DFG viscous part's drift, which goes the other way with dp.")
+
+
+@pytest.mark.xfail(strict=True, reason=WALL_SHEAR_MEASURED)
+def test_the_wall_shear_on_a_curved_no_slip_wall_converges_to_the_exact_one():
+    """The case's scheme (Wendland C2, h = 2 dp, Adami no-slip walls) at D/40: the viscous
+    torque on a cylinder at rest in a linear shear ring within 3 % of the exact one."""
+    assert _wall_shear_torque_ratio(40) == pytest.approx(1.0, abs=0.03)
