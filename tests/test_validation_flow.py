@@ -233,17 +233,6 @@ DFG_NO_SHIFTING_MEASURED = (
     "drag, by an amount that shrinks with dp.")
 
 
-@pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=DFG_NO_SHIFTING_MEASURED)
-@pytest.mark.parametrize("per_d", [10, 20])
-def test_dfg_case_scheme_without_shifting(per_d):
-    """The case's scheme without its shifting (kept so that its rows in docs/validation.md
-    stay checked runs): cD within 3 % of 5.58, as the case is with it."""
-    s = run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-noshift",
-                 f"fluid.dp={dfg_dp(per_d)}", "fluid.shifting=none", NO_SNAPSHOTS)
-    assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
-
-
 #: The case's scheme with DBC walls instead of Adami's (measured after the D/40 result, at
 #: clean d79b6aa): what another wall treatment's viscous part does with dp.
 DFG_DBC_MEASURED = (
@@ -259,14 +248,23 @@ DFG_DBC_MEASURED = (
     "density sets a repulsive pressure layer that lowers the pressure drag.")
 
 
+#: The case's scheme with one part changed, after the D/40 result: the --set and why it
+#: misses the case's target.
+DFG_SCHEME_VARIANTS = {"noshift": ("fluid.shifting=none", DFG_NO_SHIFTING_MEASURED),
+                       "dbc": ("walls.type=dbc", DFG_DBC_MEASURED)}
+
+
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=DFG_DBC_MEASURED)
-@pytest.mark.parametrize("per_d", [10, 20])
-def test_dfg_case_scheme_with_dbc_walls(per_d):
-    """The case's scheme with DBC walls (kept so that its rows in docs/validation.md stay
-    checked runs): cD within 3 % of 5.58, as the case is with Adami's walls."""
-    s = run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-dbc",
-                 f"fluid.dp={dfg_dp(per_d)}", "walls.type=dbc", NO_SNAPSHOTS)
+@pytest.mark.parametrize(("variant", "per_d"), [
+    pytest.param(variant, per_d, id=f"{variant}-{per_d}",
+                 marks=pytest.mark.xfail(strict=True, reason=reason))
+    for variant, (_, reason) in DFG_SCHEME_VARIANTS.items() for per_d in (10, 20)])
+def test_dfg_case_scheme_variant(variant, per_d):
+    """The case's scheme without its shifting (``noshift``) or with DBC walls (``dbc``), kept
+    so that their rows in docs/validation.md stay checked runs: cD within 3 % of 5.58, as the
+    case is."""
+    s = run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-{variant}",
+                 f"fluid.dp={dfg_dp(per_d)}", DFG_SCHEME_VARIANTS[variant][0], NO_SNAPSHOTS)
     assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
 
@@ -315,8 +313,8 @@ def test_dfg_d_over_dp_40_within_target():
     "convergence. Suspected cause of the viscous part's drift, not tested: the wall shear of "
     "the Morris term against Adami's extrapolated wall velocity; not the Lind shifting, "
     "without which the viscous part falls too (-0.051 from D/10 to D/20; "
-    "test_dfg_case_scheme_without_shifting). With DBC walls the viscous part rises instead "
-    "(1.4352, 1.6653 at D/10, D/20; test_dfg_case_scheme_with_dbc_walls): the two wall "
+    "test_dfg_case_scheme_variant[noshift-*]). With DBC walls the viscous part rises instead "
+    "(1.4352, 1.6653 at D/10, D/20; test_dfg_case_scheme_variant[dbc-*]): the two wall "
     "treatments approach from opposite sides, so if each stays monotone the viscous part's "
     "limit is at most 1.987, and with the pressure part's extrapolated 3.48 cD's is at most "
     "about 5.47 (-2.0 %): the converged error may be larger than D/40's. For the record, the "
