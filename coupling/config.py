@@ -129,6 +129,14 @@ class WallsSection:
         "free_slip", "Velocity the viscous term sees at Adami walls.",
         choices=("free_slip", "no_slip"),
     )
+    no_slip_velocity: str = option(
+        "adami", "How Adami walls and no-slip bodies extend the fluid velocity for the viscous "
+        "term: 'adami', 2 v_w minus the fluid's Shepard mean (Adami et al. 2012), or "
+        "'linear', that difference scaled by the particle's depth over the fluid mean's "
+        "distance from the surface, exact for a linear shear profile (Morris et al. 1997's "
+        "ratio per wall particle).",
+        choices=("adami", "linear"),
+    )
 
 
 @dataclass(frozen=True)
@@ -681,6 +689,11 @@ def config_from_table(table: dict, case_dir: Path | None = None) -> CaseConfig:
     if cfg.has_fluid:
         check_geometry(cfg)
         check_flow(cfg)
+        if cfg.walls.no_slip_velocity != "adami" and cfg.walls.type != "adami":
+            raise ConfigError(
+                f"Key 'walls.no_slip_velocity' has value {cfg.walls.no_slip_velocity!r}, but "
+                f"walls.type = {cfg.walls.type!r}: the no-slip velocity is how Adami walls "
+                "extend the fluid's; with DBC walls leave it 'adami' (the default).")
     if cfg.coupled:
         check_coupling(cfg, table.get("structure", {}))
     return cfg

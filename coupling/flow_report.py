@@ -47,6 +47,10 @@ RE100_RESOLUTION = {10: "cylinder-re100-d-over-dp-10-verlet", 15: "cylinder-re10
 #: the DFG 2D-1 case (its scheme) at three D/dp, for its convergence in D/dp (D/20 is the
 #: case's run)
 DFG_RESOLUTION = {10: "dfg-2d-1-d-over-dp-10", 20: "dfg-2d-1", 40: "dfg-2d-1-d-over-dp-40"}
+#: the DFG case's scheme with one thing changed (tests/test_validation_flow.py
+#: DFG_SCHEME_VARIANTS), each at D/10 and D/20: the run's name is DFG_RESOLUTION's plus
+#: "-" and the variant
+DFG_VARIANTS = ("noshift", "dbc", "linear")
 #: the Re 200 case 10 D across at four D/dp, for its convergence at one width
 RE200_RESOLUTION_10D = {15: "cylinder-re200-blockage-10-d-over-dp-15",
                         20: "cylinder-re200-blockage-10",
@@ -107,9 +111,11 @@ def scheme_label(summary: dict) -> str:
     label = f"{kernel}, h = {fluid['h_factor']:g} dp, shifting {fluid['shifting']}"
     if any(body.get("two_sided") for body in summary["config"].get("bodies", {}).values()):
         label += ", two-sided body"
-    walls = summary["config"].get("walls", {}).get("type", "adami")
-    if walls != "adami":
-        label += f", {walls.upper()} walls"
+    walls = summary["config"].get("walls", {})
+    if walls.get("type", "adami") != "adami":
+        label += f", {walls['type'].upper()} walls"
+    if walls.get("no_slip_velocity", "adami") != "adami":
+        label += f", {walls['no_slip_velocity']} no-slip velocity"
     return label
 
 
@@ -157,13 +163,16 @@ def dfg_section(lines: list[str], load, missing, rev, pct, runs: Path | None = N
               "A `-cubic` row is the same run with the first scheme (cubic spline, h = 1.3 dp, "
               "no shifting), a `-noshift` row the case's scheme without its shifting, a `-dbc` "
               "row the case's scheme with DBC walls (the wall particles' own velocity, zero, "
-              "in the viscous term) instead of Adami's. cD's "
+              "in the viscous term) instead of Adami's, a `-linear` row the case's scheme with "
+              "the linear no-slip velocity (`walls.no_slip_velocity = 'linear'`: Adami's "
+              "mirrored velocity scaled by each wall particle's depth over the fluid mean's "
+              "distance from the surface). cD's "
               "pressure and viscous parts are over the same window (the pressure force's share "
               "of the mean drag, `coupling.flow_report.drag_parts`).", "",
               "| run | D/dp | scheme | cD | error | pressure part | viscous part | cL mean | "
               "cL rms (noise) | mass-flux imbalance | wall time | commit |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    optional = tuple(f"{DFG_RESOLUTION[per_d]}-{variant}" for variant in ("noshift", "dbc")
+    optional = tuple(f"{DFG_RESOLUTION[per_d]}-{variant}" for variant in DFG_VARIANTS
                      for per_d in (10, 20))
     for run in (DFG_RESOLUTION[20], f"{DFG_RESOLUTION[20]}-cubic", DFG_RESOLUTION[10],
                 f"{DFG_RESOLUTION[10]}-cubic", DFG_RESOLUTION[40], *optional):

@@ -34,9 +34,9 @@ from fluid.bodies import (
     ramped_oscillation,
     vertical_cylinder_3d,
 )
-from fluid.geometry import build_flow_domain, build_tank
+from fluid.geometry import body_wall_frame, box_wall_frame, build_flow_domain, build_tank
 from fluid.open_boundaries import OpenBoundaries
-from fluid.particles import FLUID, SPARE
+from fluid.particles import FLUID, SPARE, WALL
 from fluid.simulation import InstabilityError, SchemeParameters, Simulation
 
 CHECKPOINT_NAME = "checkpoint.h5"
@@ -65,6 +65,7 @@ def scheme_from_config(cfg: CaseConfig) -> SchemeParameters:
         shifting_surface_threshold=cfg.dim - 0.5,
         smagorinsky=f.smagorinsky, blin=f.blin, background_pressure=f.background_pressure,
         two_sided_bodies=any(b.two_sided for _, b in cfg.bodies),
+        no_slip_velocity=cfg.walls.no_slip_velocity,
     )
 
 
@@ -136,7 +137,25 @@ def build_flow_simulation(cfg: CaseConfig, scheme: SchemeParameters) -> Simulati
     for body_id, ((_, body), particles) in enumerate(zip(cfg.bodies, bodies, strict=True)):
         if body.two_sided:
             sim.set_two_sided(body_id, particles.side_normal, particles.side_offset)
+    if sim.linear_no_slip:
+        set_wall_frame(sim, cfg, bodies)
     return sim
+
+
+def set_wall_frame(sim: Simulation, cfg: CaseConfig, bodies: list) -> None:
+    """Each boundary particle's normal and depth for walls.no_slip_velocity = 'linear': the
+    walls' from the box of their faces, each body's from its rings. A two-sided body keeps
+    Adami's velocity (depth 0): its per-face states would need a frame per face."""
+    p = sim.particles
+    normal, depth = box_wall_frame(p.position, sim.wall_faces)
+    normal[p.kind != WALL] = 0.0
+    depth[p.kind != WALL] = 0.0
+    for body_id, ((_, body), particles) in enumerate(zip(cfg.bodies, bodies, strict=True)):
+        if body.two_sided:
+            continue
+        members = sim.body_members(body_id)
+        normal[members], depth[members] = body_wall_frame(particles, cfg.fluid.dp)
+    sim.set_wall_frame(normal, depth)
 
 
 def build_simulation(cfg: CaseConfig) -> Simulation:
@@ -155,6 +174,8 @@ def build_simulation(cfg: CaseConfig) -> Simulation:
     lower, upper = domain_box(cfg)
     sim = Simulation(particles, scheme, lower, upper)
     sim.wall_faces = wall_faces(cfg)
+    if sim.linear_no_slip:
+        set_wall_frame(sim, cfg, [])
     return sim
 
 

@@ -239,6 +239,35 @@ def build_flow_domain(
     return FlowDomain(particles, box_lower, box_upper, body_surfaces)
 
 
+def box_wall_frame(points: np.ndarray, faces: list[tuple[int, float, int, float]]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(normal, depth) of wall particles behind the inner faces of a box: the unit vector from
+    each point to the nearest point of the region inside every face, and its distance there
+    (the box's signed distance). ``faces`` are (axis, coordinate, side, below) as in
+    :attr:`fluid.simulation.Simulation.wall_faces`: the wall lies beyond ``coordinate`` on
+    ``side`` (+1 above, −1 below), for points lower than ``below`` on the last axis. A point
+    behind no face (an obstacle inside the box) gets depth 0 and a zero normal."""
+    points = np.asarray(points, dtype=float)
+    excess = np.zeros_like(points)
+    last = points.shape[1] - 1
+    for axis, coordinate, side, below in faces:
+        beyond = side * (points[:, axis] - coordinate)
+        counts = (beyond > 0.0) & (points[:, last] < below)
+        excess[counts, axis] = side * beyond[counts]
+    depth = np.linalg.norm(excess, axis=1)
+    normal = np.zeros_like(points)
+    framed = depth > 0.0
+    normal[framed] = -excess[framed] / depth[framed, None]
+    return normal, depth
+
+
+def body_wall_frame(body: BodyParticles, dp: float) -> tuple[np.ndarray, np.ndarray]:
+    """(normal, depth) of a body's particles: the outward normal and (layer + ½)·dp, the
+    depth of ring k below the surface r = R (:func:`fluid.bodies.cylinder_rings_2d`). A bar's
+    rows are spaced by dx, dy within a few per cent of dp, which this takes as dp."""
+    return np.array(body.normal, dtype=float), (np.asarray(body.layer) + 0.5) * dp
+
+
 def _inside_body(points: np.ndarray, body: BodyParticles, dp: float) -> np.ndarray:
     """Lattice points covered by a body: those nearer than dp/2 to the region its particles
     fill, i.e. inside its surface (which lies dp/2 outside the outermost particles).

@@ -66,6 +66,10 @@ WALLS_DBC = 0
 WALLS_ADAMI = 1
 WALL_IDS = {"dbc": WALLS_DBC, "adami": WALLS_ADAMI}
 
+#: how Adami walls extend the fluid velocity for the no-slip viscous term
+#: (:func:`adami_wall_state`)
+NO_SLIP_VELOCITIES = ("adami", "linear")
+
 #: two-sided bodies: fluid within SIDE_TIE·h of a particle's middle plane counts as in front,
 #: so that fluid on that plane (0 up to round-off) is never split between the two states
 SIDE_TIE = 1e-9
@@ -81,6 +85,7 @@ XSPH_ON = 0
 DBC_WALLS = 0
 SHIFTING_ON = 0
 TWO_SIDED = 0
+LINEAR_NO_SLIP = 0
 PERIODIC_X = 0
 PERIODIC_Y = 0
 PERIODIC_Z = 0
@@ -311,6 +316,7 @@ def adami_wall_state(
     cell_index, order, cell_start, nx, ny, nz, period,
     h, alpha_d, rho0, b_coeff, gamma, gravity, no_slip, velocity_viscous, p_background,
     side_normal, side_offset, side, wall_pressure, wall_density,
+    wall_normal, wall_depth, reach_floor,
 ):
     r"""Generalised wall boundary of Adami, Hu & Adams (2012), eqs. 22–23 and 27.
 
@@ -325,7 +331,24 @@ def adami_wall_state(
     The density follows the EOS from P_w − ``p_background`` (the fluid's pressures carry the
     background pressure). The viscous term then sees the wall move at 2 v_w − ṽ_w where
     ``no_slip[w]`` is 1, or at
-    v_w (free slip). Writes ``wall_pressure``, ``wall_density`` and ``velocity_viscous`` of the
+    v_w (free slip).
+
+    With ``LINEAR_NO_SLIP`` the no-slip velocity is instead the linear extension of the
+    fluid's profile through the wall surface,
+
+    .. math::
+        v^{visc}_w = v_w + \frac{d_w}{\max(\bar s_w, s_{min})}\,(v_w - \tilde v_w),\qquad
+        \bar s_w = n_w·(\bar x_w - x_w) - d_w,\quad
+        \bar x_w = \frac{\sum_f x_f W_{wf}}{\sum_f W_{wf}},
+
+    with d_w = ``wall_depth[w]`` the particle's depth below the surface, n_w =
+    ``wall_normal[w]`` the unit normal into the fluid and s_min = ``reach_floor``. Adami's
+    2 v_w − ṽ_w puts the mirror image of ṽ_w at depth s̄_w, where it belongs at depth d_w:
+    ṽ_w, a Shepard mean, is the value of a linear profile at x̄_w exactly, so the ratio
+    d_w/s̄_w makes the extension exact for a linear shear flow at any h/dp. This is the per
+    wall particle form of Morris et al.'s (1997, J. Comput. Phys. 136, 214, eq. 31) pairwise
+    v_B = −(d_B/d_A) v_A. A particle with d_w = 0 (no frame: an obstacle box, a two-sided
+    body) keeps Adami's. Writes ``wall_pressure``, ``wall_density`` and ``velocity_viscous`` of the
     particles listed in ``boundary`` (the fluid's entries are never read, so the front side
     passes the particles' own ``pressure`` and ``density`` arrays here).
 
@@ -361,6 +384,9 @@ def adami_wall_state(
         sv0 = 0.0
         sv1 = 0.0
         sv2 = 0.0
+        sx0 = 0.0
+        sx1 = 0.0
+        sx2 = 0.0
         cx, cy, cz = cell_coordinates(cell_index[w], nx, ny)
         for zz in range(cz - reach_z, cz + reach_z + 1):
             z = stencil_cell(zz, nz, PERIODIC_Z)
@@ -409,6 +435,10 @@ def adami_wall_state(
                         sv1 += velocity[f, 1] * wwf
                         if dim == 3:
                             sv2 += velocity[f, 2] * wwf
+                        if LINEAR_NO_SLIP:
+                            sx0 += dx0 * wwf
+                            sx1 += dx1 * wwf
+                            sx2 += dx2 * wwf
         if sum_w > 0.0:
             ga0 = gravity[0] - wall_acceleration[w, 0]
             ga1 = gravity[1] - wall_acceleration[w, 1]
@@ -418,7 +448,20 @@ def adami_wall_state(
             p_w = (sum_p + body) / sum_w
             wall_pressure[w] = p_w
             wall_density[w] = tait_density(p_w - p_background, rho0, b_coeff, gamma)
-            if no_slip[w]:
+            depth = wall_depth[w] if LINEAR_NO_SLIP else 0.0
+            if no_slip[w] and depth > 0.0:
+                # x_w − x̄_w = Σ dx W / Σ W, so n·(x̄_w − x_w) = −n·Σ dx W / Σ W.
+                towards = wall_normal[w, 0] * sx0 + wall_normal[w, 1] * sx1
+                if dim == 3:
+                    towards += wall_normal[w, 2] * sx2
+                reach = max(-towards / sum_w - depth, reach_floor)
+                ratio = depth / reach
+                velocity_viscous[w, 0] = velocity[w, 0] + ratio * (velocity[w, 0] - sv0 / sum_w)
+                velocity_viscous[w, 1] = velocity[w, 1] + ratio * (velocity[w, 1] - sv1 / sum_w)
+                if dim == 3:
+                    velocity_viscous[w, 2] = velocity[w, 2] + ratio * (
+                        velocity[w, 2] - sv2 / sum_w)
+            elif no_slip[w]:
                 velocity_viscous[w, 0] = 2.0 * velocity[w, 0] - sv0 / sum_w
                 velocity_viscous[w, 1] = 2.0 * velocity[w, 1] - sv1 / sum_w
                 if dim == 3:
@@ -824,10 +867,12 @@ def fluid_rates_kernel(dim: int, kernel_id: int, viscosity_id: int, diffusion_id
 
 
 def adami_wall_kernel(dim: int, kernel_id: int, periodic: tuple[bool, ...] = (),
-                      two_sided: bool = False):
-    """The :func:`adami_wall_state` loop specialised for one dimension and kernel."""
-    return specialise(adami_wall_state, _loop_constants(dim, kernel_id, periodic, two_sided),
-                      helper_modules=_HELPERS)
+                      two_sided: bool = False, linear_no_slip: bool = False):
+    """The :func:`adami_wall_state` loop specialised for one dimension and kernel, and for
+    Adami's no-slip velocity or its linear extension."""
+    constants = _loop_constants(dim, kernel_id, periodic, two_sided)
+    constants["LINEAR_NO_SLIP"] = int(linear_no_slip)
+    return specialise(adami_wall_state, constants, helper_modules=_HELPERS)
 
 
 def sps_stress_kernel(dim: int, kernel_id: int, periodic: tuple[bool, ...] = ()):

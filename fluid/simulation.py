@@ -24,6 +24,7 @@ from fluid.kernels import KERNEL_IDS, SUPPORT_RADIUS_OVER_H, kernel_normalisatio
 from fluid.neighbours import CellGrid, CellList, cell_reach
 from fluid.pairloop import (
     DIFFUSION_IDS,
+    NO_SLIP_VELOCITIES,
     VISCOSITY_ARTIFICIAL,
     VISCOSITY_IDS,
     VISCOSITY_SPS,
@@ -85,6 +86,10 @@ class SchemeParameters:
     #: some body is two-sided (thinner than twice the kernel support): its wall particles
     #: carry a state per face (:func:`fluid.pairloop.adami_wall_state`); Adami walls only
     two_sided_bodies: bool = False
+    #: the no-slip velocity Adami walls and bodies present to the viscous term: "adami"
+    #: (2 v_w − ṽ_w) or "linear" (the linear extension through the surface; needs each
+    #: boundary particle's frame, :meth:`Simulation.set_wall_frame`)
+    no_slip_velocity: str = "adami"
 
     @property
     def b_coeff(self) -> float:
@@ -289,8 +294,12 @@ class Simulation:
             self.dim, self.kernel_id, self.viscosity_id, self.diffusion_id, scheme.xsph_eps > 0.0,
             self.wall_id == WALLS_DBC, self.shifting_on, periodic, self.two_sided,
         )
+        if scheme.no_slip_velocity not in NO_SLIP_VELOCITIES:
+            raise ValueError(f"no_slip_velocity must be one of {NO_SLIP_VELOCITIES}, got "
+                             f"{scheme.no_slip_velocity!r}")
+        self.linear_no_slip = scheme.no_slip_velocity == "linear"
         self._adami_wall_state = adami_wall_kernel(self.dim, self.kernel_id, periodic,
-                                                   self.two_sided)
+                                                   self.two_sided, self.linear_no_slip)
         self._sps_stress = (sps_stress_kernel(self.dim, self.kernel_id, periodic)
                             if self.viscosity_id == VISCOSITY_SPS else None)
         self._shepard_probe = shepard_probe_kernel(self.kernel_id)
@@ -309,6 +318,7 @@ class Simulation:
         self.wall_acceleration = np.zeros_like(particles.velocity)
         self._allocate_sps(n)
         self._allocate_two_sided(n)
+        self._allocate_wall_frame(n)
         self.initial_fluid_mass = float(np.sum(particles.mass[particles.kind == FLUID]))
         #: per body: surface particle identities, normals and areas (set by the builder)
         self.body_surfaces: list[dict[str, np.ndarray]] = []
@@ -338,6 +348,40 @@ class Simulation:
         self.back_density = np.full(rows, self.scheme.rho0)
         self.back_velocity_viscous = np.zeros((rows, self.dim))
         self._two_sided_members = np.zeros(0, dtype=np.int64)
+
+    #: per-particle arrays of the linear no-slip velocity (one row each without it)
+    WALL_FRAME_ARRAYS = ("wall_normal", "wall_depth")
+
+    def _allocate_wall_frame(self, n: int) -> None:
+        rows = n if self.linear_no_slip else 1
+        #: boundary particles: the unit normal into the fluid and the depth below the wall
+        #: surface (m); depth 0 keeps Adami's no-slip velocity
+        self.wall_normal = np.zeros((rows, self.dim))
+        self.wall_depth = np.zeros(rows)
+
+    def set_wall_frame(self, normal: np.ndarray, depth: np.ndarray) -> None:
+        """The frame of every particle, in the current order, for the linear no-slip velocity
+        (:func:`fluid.pairloop.adami_wall_state`): the unit normal from the particle towards
+        the fluid and its depth below the wall surface. Only boundary particles' rows are
+        read; a depth of 0 keeps Adami's velocity there. Like the two-sided split it keeps
+        the built orientation when a body moves."""
+        if not self.linear_no_slip:
+            raise ValueError("set_wall_frame needs SchemeParameters(no_slip_velocity='linear')")
+        normal = np.asarray(normal, dtype=float)
+        depth = np.asarray(depth, dtype=float)
+        n = self.particles.count
+        if normal.shape != (n, self.dim) or depth.shape != (n,):
+            raise ValueError(f"the wall frame must have shapes {(n, self.dim)} and {(n,)}, got "
+                             f"{normal.shape} and {depth.shape}")
+        if np.any(depth < 0.0) or not np.all(np.isfinite(depth)):
+            raise ValueError("wall depths must be finite and non-negative")
+        length = np.linalg.norm(normal, axis=1)
+        framed = depth > 0.0
+        if np.any(np.abs(length[framed] - 1.0) > 1e-9):
+            raise ValueError("the wall normal of every particle with a depth must be a unit "
+                             "vector")
+        self.wall_normal = np.ascontiguousarray(normal)
+        self.wall_depth = np.ascontiguousarray(depth)
 
     def set_two_sided(self, body_id: int, normals: np.ndarray, offsets: np.ndarray) -> None:
         """Make one body two-sided. Per particle, in :meth:`body_members` order: the fluid at
@@ -448,6 +492,7 @@ class Simulation:
                 s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, self._no_slip,
                 self.velocity_viscous, s.background_pressure,
                 self.side_normal, self.side_offset, 1, p.pressure, p.density,
+                self.wall_normal, self.wall_depth, 0.5 * s.dp,
             )
             if self.two_sided:
                 self._adami_wall_state(
@@ -457,7 +502,7 @@ class Simulation:
                     s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, self._no_slip,
                     self.back_velocity_viscous, s.background_pressure,
                     self.side_normal, self.side_offset, -1, self.back_pressure,
-                    self.back_density,
+                    self.back_density, self.wall_normal, self.wall_depth, 0.5 * s.dp,
                 )
             velocity_viscous = self.velocity_viscous
         else:
@@ -574,6 +619,9 @@ class Simulation:
         if self.two_sided:
             for name in self.TWO_SIDED_ARRAYS:
                 setattr(self, name, extend_rows(getattr(self, name), extra))
+        if self.linear_no_slip:
+            for name in self.WALL_FRAME_ARRAYS:
+                setattr(self, name, extend_rows(getattr(self, name), extra))
         self._index_lists()
 
     def reorder(self) -> None:
@@ -591,6 +639,9 @@ class Simulation:
             self.eddy_viscosity = np.ascontiguousarray(self.eddy_viscosity[order])
         if self.two_sided:
             for name in self.TWO_SIDED_ARRAYS:
+                setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        if self.linear_no_slip:
+            for name in self.WALL_FRAME_ARRAYS:
                 setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         self._index_lists()
 
@@ -758,6 +809,8 @@ class Simulation:
             extra["eddy_viscosity"] = self.eddy_viscosity
         if self.two_sided:
             extra.update({name: getattr(self, name) for name in self.TWO_SIDED_ARRAYS})
+        if self.linear_no_slip:
+            extra.update({name: getattr(self, name) for name in self.WALL_FRAME_ARRAYS})
         if self.open_boundaries is not None:
             attrs.update(self.open_boundaries.checkpoint_attrs())
         return self.particles.arrays(), attrs, extra
@@ -792,6 +845,13 @@ class Simulation:
                 raise ValueError("the checkpoint was written without two-sided bodies; this run "
                                  "has one (bodies.<name>.two_sided = true): start it afresh")
             for name in self.TWO_SIDED_ARRAYS:
+                setattr(self, name, np.array(extra[name]))
+        self._allocate_wall_frame(n)
+        if self.linear_no_slip:
+            if "wall_depth" not in extra:
+                raise ValueError("the checkpoint was written with Adami's no-slip velocity; this "
+                                 "run has walls.no_slip_velocity = 'linear': start it afresh")
+            for name in self.WALL_FRAME_ARRAYS:
                 setattr(self, name, np.array(extra[name]))
         if self.open_boundaries is not None:
             self.open_boundaries.restore_attrs(attrs)

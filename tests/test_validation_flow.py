@@ -268,6 +268,58 @@ def test_dfg_case_scheme_variant(variant, per_d):
     assert abs(body(s)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
 
+#: the DFG case's runs with the linear no-slip velocity (walls.no_slip_velocity = 'linear';
+#: the body and the channel walls)
+DFG_LINEAR_NO_SLIP = "walls.no_slip_velocity=linear"
+#: the case's recorded viscous parts of cD at D/10 and D/20 (Adami's no-slip velocity; docs/runs,
+#: coupling.flow_report.drag_parts), which the linear variant is compared with
+DFG_ADAMI_VISCOUS_PART = {10: 2.0650, 20: 2.0252}
+
+
+def dfg_linear_run(per_d: int) -> dict:
+    return run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-linear",
+                    f"fluid.dp={dfg_dp(per_d)}", DFG_LINEAR_NO_SLIP, NO_SNAPSHOTS)
+
+
+def dfg_viscous_part(per_d: int, summary: dict) -> float:
+    from coupling.flow_report import drag_parts
+
+    return drag_parts(summary, VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-linear")[1]
+
+
+# Predicted in the commit that adds these tests, before either run. The static check
+# (tests/test_flow.py::_wall_shear_torque_ratio) gives the linear no-slip velocity 1-2 points more
+# wall shear than Adami's at D/10-D/40 (0.800 against 0.784, 0.873 against 0.852, 0.885 against
+# 0.873), about the same at each dp, so it should raise the viscous part a little and not remove
+# its drift. Predicted: viscous part 2.08-2.11 at D/10 and 2.04-2.07 at D/20 (both above Adami's;
+# the test of that passes), a D/10-D/20 viscous step of -0.03 to -0.045 (the test that it halves
+# fails), pressure part within 0.03 of Adami's (3.3147, 3.4261), cD 5.39-5.44 at D/10 (fails the
+# 3 % target, -2.5 to -3.4 %) and 5.46-5.50 at D/20 (passes).
+@pytest.mark.validate
+@pytest.mark.parametrize("per_d", [10, 20])
+def test_dfg_linear_no_slip_within_target(per_d):
+    """The case's scheme with the linear no-slip velocity: cD within 3 % of 5.58, as the case
+    is at D/20."""
+    assert abs(body(dfg_linear_run(per_d))["cd_mean"] - DFG_CD) / DFG_CD < 0.03
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("per_d", [10, 20])
+def test_dfg_linear_no_slip_raises_the_viscous_part(per_d):
+    """The linear no-slip velocity puts more shear on the body than Adami's at the same D/dp,
+    as it does in the static check: the viscous part of cD above the case's."""
+    assert dfg_viscous_part(per_d, dfg_linear_run(per_d)) > DFG_ADAMI_VISCOUS_PART[per_d]
+
+
+@pytest.mark.validate
+def test_dfg_linear_no_slip_halves_the_viscous_drift():
+    """Whether the viscous part's fall with dp (-0.040 from D/10 to D/20 with Adami's no-slip
+    velocity) comes from the wall velocity: with the linear one the step is at most half."""
+    steps = [dfg_viscous_part(k, dfg_linear_run(k)) for k in (10, 20)]
+    adami = DFG_ADAMI_VISCOUS_PART[20] - DFG_ADAMI_VISCOUS_PART[10]
+    assert abs(steps[1] - steps[0]) <= 0.5 * abs(adami)
+
+
 #: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
 #: (1/20 - 1/40) / (1/10 - 1/20); a second-order one shrinks to 0.25
 DFG_FIRST_ORDER_STEP_RATIO = 0.5
