@@ -501,16 +501,23 @@ WALL_SHEAR_MEASURED = (
     "it is not a curvature error. It depends on h/dp, not on the kernel: at D/80 0.8026, "
     "0.8403, 0.8883, 0.9092, 0.9196 with h/dp = 1.3, 1.5, 2, 2.5, 3 (Wendland C2), and 0.8908 "
     "with the cubic spline at h = 2 dp; so it is an error in dp/h, which only a growing number "
-    "of neighbours would remove. Suspected cause: the Morris Laplacian against Adami's "
-    "extrapolated wall velocity (2 v_w minus the fluid's Shepard mean around each wall "
-    "particle) is not a consistent extension of the velocity field across the wall: the "
-    "kernel-weighted fluid mean lies at a distance from the wall that is not the wall "
-    "particle's mirror image, an intrinsic error of such mirroring that Macia et al. 2011 "
-    "(Prog. Theor. Phys. 125, 1091) show need not vanish as h falls. DBC walls, which mirror "
-    "nothing, see about half the shear. In a given field it gives about a tenth too little "
-    "viscous force at a no-slip wall at any resolution; in a flow the near-wall velocity "
-    "adjusts to it, so its effect on a body's drag is not simply that, and it does not by "
-    "itself explain the DFG viscous part's drift, which goes the other way with dp.")
+    "of neighbours would remove. Cause, measured after this test was written (tests/"
+    "test_no_slip.py::ring_shear_ratios and the same check with R times the tangential "
+    "force instead of the torque): three parts, of which the mirrored velocity is the "
+    "smallest. (1) The check's layout: the case's Cartesian lattice, cut at r < R + dp/2, "
+    "leaves the curved surface with fluid gaps that a body-fitted ring layout does not: "
+    "with fluid on rings the torque is 0.9405 at D/40, not 0.8734. (2) The torque's arms: the "
+    "forces act at the body particles, inside R; R times their tangential sum, the shear "
+    "force itself, is 0.9735 on rings (0.9033 on the lattice), and this part shrinks with dp. "
+    "(3) Adami's mirror (2 v_w minus the fluid's Shepard mean) puts the mean's image at the "
+    "wrong depth (too much velocity in the first layer, too little deeper): with the linear "
+    "extension (walls.no_slip_velocity = 'linear', exact for a linear shear) the ring "
+    "layout's shear force is 1.0055 at D/40 and 0.9927 at D/80, where Adami's gives 0.9735 "
+    "and 0.9666, about 3 % low at every dp. On the case's lattice the linear extension gives "
+    "0.9222 (torque 0.8845) at D/40. In a flow the layer next to the wall relaxes, so (1) is "
+    "partly an artefact of this static check; (3) is the part a scheme choice removes. Its "
+    "effect on a body's drag is not simply the deficit, since the near-wall velocity adjusts "
+    "to it.")
 
 
 @pytest.mark.xfail(strict=True, reason=WALL_SHEAR_MEASURED)

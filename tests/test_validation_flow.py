@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from coupling.flow_report import (
+    BANDS,
     BLOCKAGE_AGREEMENT,
     DFG_RESOLUTION,
     RE20_RESOLUTION,
@@ -287,6 +288,10 @@ def dfg_viscous_part(per_d: int, summary: dict) -> float:
     return drag_parts(summary, VALIDATION_OUT / f"{DFG_RESOLUTION[per_d]}-linear")[1]
 
 
+# Measured (clean 1410595, after this prediction): cD 5.4823 (-1.75 %) at D/10 and 5.4482 (-2.36 %)
+# at D/20, so both pass; viscous part 2.0976 and 2.0291 (both above Adami's, by 0.033 and 0.004);
+# pressure part 3.3848 and 3.4192. Missed: D/10's cD (above the range, and passing), its
+# pressure part (+0.070, not within 0.03) and the viscous step (-0.0685, steeper than the range).
 # Predicted in the commit that adds these tests, before either run. The static check
 # (tests/test_flow.py::_wall_shear_torque_ratio) gives the linear no-slip velocity 1-2 points more
 # wall shear than Adami's at D/10-D/40 (0.800 against 0.784, 0.873 against 0.852, 0.885 against
@@ -311,7 +316,27 @@ def test_dfg_linear_no_slip_raises_the_viscous_part(per_d):
     assert dfg_viscous_part(per_d, dfg_linear_run(per_d)) > DFG_ADAMI_VISCOUS_PART[per_d]
 
 
+#: What the linear no-slip velocity does to the DFG viscous part (measured at clean 1410595).
+DFG_LINEAR_MEASURED = (
+    "Measured with the linear no-slip velocity (body and channel walls; docs/runs/"
+    "dfg-2d-1-d-over-dp-10-linear, 158 s, and dfg-2d-1-linear, 886 s, clean 1410595; over 6-8 "
+    "s): viscous part 2.0976 at D/10 and 2.0291 at D/20, a step of -0.0685, where Adami's gives "
+    "2.0650 and 2.0252 (-0.0398). Target: a step of at most half Adami's, 0.0199. Predicted "
+    "(before the runs): a step of -0.03 to -0.045 and this test failing; it failed by more than "
+    "predicted. cD 5.4823 (-1.75 %) and 5.4482 (-2.36 %), against 5.3797 and 5.4513 with "
+    "Adami's; pressure part 3.3848 and 3.4192 (Adami's 3.3147, 3.4261). So at D/10 the linear "
+    "velocity raises both parts (+0.033 viscous, +0.070 pressure), and at D/20 it changes "
+    "neither by more than 0.007: Adami's mirror error matters at D/10 and hardly at D/20, and "
+    "the viscous part's fall with dp, steeper with the linear velocity, does not come from the "
+    "wall velocity. Suspected cause, still open: the near-wall particle layer and the Morris "
+    "operator across it (the static check on the case's lattice gives a shear force 5-10 % "
+    "low with either velocity), or a viscous part that really converges downwards while the "
+    "pressure part rises (no published split of the DFG cD is in ../shared/references to "
+    "tell).")
+
+
 @pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=DFG_LINEAR_MEASURED)
 def test_dfg_linear_no_slip_halves_the_viscous_drift():
     """Whether the viscous part's fall with dp (-0.040 from D/10 to D/20 with Adami's no-slip
     velocity) comes from the wall velocity: with the linear one the step is at most half."""
@@ -541,6 +566,36 @@ def re100_resolution_run(per_d: int) -> dict:
         return run_case("cylinder-re100", VALIDATION_OUT / RE100_RESOLUTION[15], NO_SNAPSHOTS)
     return run_case("cylinder-re100", VALIDATION_OUT / RE100_RESOLUTION[per_d],
                     f"fluid.dp={0.1 / per_d}", "time.integrator=verlet", NO_SNAPSHOTS)
+
+
+#: D/10 runs of the cylinder cases with the linear no-slip velocity: the run with Adami's that
+#: each is compared with
+CYLINDER_LINEAR_D10 = {"cylinder-re20": re20_resolution_run, "cylinder-re100": re100_resolution_run}
+
+
+def cylinder_linear_run(case: str) -> dict:
+    name = (RE20_RESOLUTION if case == "cylinder-re20" else RE100_RESOLUTION)[10]
+    sets = ["time.integrator=verlet"] if case == "cylinder-re100" else []
+    return run_case(case, VALIDATION_OUT / f"{name}-linear", "fluid.dp=0.01", *sets,
+                    DFG_LINEAR_NO_SLIP, NO_SNAPSHOTS)
+
+
+# Predicted in the commit that adds this test, before either run, from the DFG pair (D/10: cD
+# 5.3797 with Adami's no-slip velocity, 5.4823 with the linear one, +1.9 %; D/20: -0.06 %): at D/10
+# the linear one raises Cd by 1.5-2.5 % at Re 20 (2.084-2.105, from 2.0533; nearer the band's
+# middle 2.11, so the test passes) and by 1.5-3 % at Re 100 (1.089-1.105, from 1.073; nearer
+# 1.355, so it passes, and still far below the band 1.33-1.38: the Re 100 D/10 miss is mostly not
+# the wall's). At Re 100 the Cl amplitude 0.09-0.13 (0.0933 with Adami's) and St 0.175-0.181
+# (0.178), not tested.
+@pytest.mark.validate
+@pytest.mark.parametrize("case", list(CYLINDER_LINEAR_D10))
+def test_cylinder_linear_no_slip_at_d10_is_nearer_the_band(case):
+    """At D/10 the linear no-slip velocity moves the mean Cd nearer the published band's middle
+    than Adami's does at the same D/dp (it did in the DFG channel: -1.75 % against -3.59 %)."""
+    middle = sum(BANDS[case]["cd_mean"]) / 2
+    adami = body(CYLINDER_LINEAR_D10[case](10))["cd_mean"]
+    linear = body(cylinder_linear_run(case))["cd_mean"]
+    assert abs(linear - middle) < abs(adami - middle)
 
 
 #: Why the Re 100 case's D/15 is not converged in Cd and Cl (measured at D/20).
