@@ -32,7 +32,8 @@ FIRST_SCHEME_RUNS = {"cylinder-re100": "cylinder-re100-d-over-dp-20-verlet-cubic
 #: runs of a case shown under it with its scheme: at another D/dp (Re 100 has its own table),
 #: or continued past the case's end
 CASE_VARIANT_RUNS = {"cylinder-re20": ("cylinder-re20-d-over-dp-10-linear",),
-                     "cylinder-re100": ("cylinder-re100-d-over-dp-10-verlet-linear",),
+                     "cylinder-re100": ("cylinder-re100-linear",
+                                        "cylinder-re100-d-over-dp-10-verlet-linear"),
                      "cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder-re200-9s",
                                        "cylinder-re200-blockage-10", "cylinder-re200-width-25",
                                        "cylinder-re200-blockage-10-d-over-dp-15",

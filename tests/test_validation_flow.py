@@ -580,6 +580,13 @@ def cylinder_linear_run(case: str) -> dict:
                     DFG_LINEAR_NO_SLIP, NO_SNAPSHOTS)
 
 
+# Measured (bea7e41, after this prediction): Re 20 Cd 2.0547 (Adami's 2.0533, +0.07 %), so the test
+# passes by 0.0014, which says nothing; Re 100 Cd 1.1252 (+4.9 %), Cl amplitude 0.158, St 0.1716
+# (now in the band 0.160-0.175). Missed: Re 20's rise (predicted 1.5-2.5 %; its scheme is the
+# cubic spline at h = 1.3 dp without shifting, where Adami's mirror errs less) and all three Re 100
+# values (each moved further than predicted, towards the band). A diagnostic (a script, not a
+# case) put the linear velocity on one part of the DFG D/10 run only: on the channel walls cD
+# 5.3756, on the body 5.4498 (both 5.4823, neither 5.3797), so the gain is the body's.
 # Predicted in the commit that adds this test, before either run, from the DFG pair (D/10: cD
 # 5.3797 with Adami's no-slip velocity, 5.4823 with the linear one, +1.9 %; D/20: -0.06 %): at D/10
 # the linear one raises Cd by 1.5-2.5 % at Re 20 (2.084-2.105, from 2.0533; nearer the band's
@@ -596,6 +603,25 @@ def test_cylinder_linear_no_slip_at_d10_is_nearer_the_band(case):
     adami = body(CYLINDER_LINEAR_D10[case](10))["cd_mean"]
     linear = body(cylinder_linear_run(case))["cd_mean"]
     assert abs(linear - middle) < abs(adami - middle)
+
+
+def re100_linear_run() -> dict:
+    return run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100-linear",
+                    DFG_LINEAR_NO_SLIP, NO_SNAPSHOTS)
+
+
+# Predicted in the commit that adds this test, before the run. At D/10 the linear no-slip velocity
+# moved Cd by +0.052, the Cl amplitude by +0.065 and St by -0.0064, towards the band; in the DFG
+# channel its effect fell from +0.10 at D/10 to -0.003 at D/20, so at D/15 a third to a half of the
+# D/10 shift: Cd 1.375-1.395 (from 1.3633; the Cd test fails above 1.38, about an even chance),
+# Cl amplitude 0.30-0.34 (from 0.2805; passes), St 0.165-0.170 (from 0.1691; passes).
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re100_linear_no_slip_in_band(key):
+    """The Re 100 case at its own resolution (D/15) with the linear no-slip velocity: each
+    coefficient within the published band, as the case is with Adami's."""
+    low, high = BANDS["cylinder-re100"][key]
+    assert low <= body(re100_linear_run())[key] <= high
 
 
 #: Why the Re 100 case's D/15 is not converged in Cd and Cl (measured at D/20).
