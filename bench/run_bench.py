@@ -75,10 +75,13 @@ def configurations(quick: bool) -> list[dict]:
         runs.append({"name": f"dam-break-{label}", **dam_break_3d(per_a)})
     # The cost of the second wall state that thin bodies need (bodies.<name>.two_sided): the
     # same cylinder flow with it off and on, twice in turn (the best of each is kept).
+    # And of the linear no-slip velocity (walls.no_slip_velocity): one more sum in the wall pass.
     for _ in range(2):
         runs.append({"name": ONE_SIDED, "case": "cylinder-re20", "sets": []})
         runs.append({"name": TWO_SIDED, "case": "cylinder-re20",
                      "sets": ["bodies.cylinder.two_sided=true"]})
+        runs.append({"name": LINEAR_NO_SLIP, "case": "cylinder-re20",
+                     "sets": ["walls.no_slip_velocity=linear"]})
     return runs
 
 
@@ -101,15 +104,20 @@ def best_of_repeats(results: list[dict]) -> list[dict]:
 
 ONE_SIDED = "cylinder-re20-2d"
 TWO_SIDED = "cylinder-re20-2d-two-sided"
+LINEAR_NO_SLIP = "cylinder-re20-2d-linear-no-slip"
+#: each optional model's cost ratio: (its name in cost_ratios, the run with it)
+OPTIONAL_MODELS = (("two_sided_body_time_ratio", TWO_SIDED),
+                   ("linear_no_slip_time_ratio", LINEAR_NO_SLIP))
 
 
 def cost_ratios(by_name: dict) -> dict:
     """Time per particle-step of an optional model over the same run without it (> 1: dearer)."""
     ratios = {}
-    one, two = by_name.get(ONE_SIDED, {}), by_name.get(TWO_SIDED, {})
-    if "particle_steps_per_s" in one and "particle_steps_per_s" in two:
-        ratios["two_sided_body_time_ratio"] = (one["particle_steps_per_s"]
-                                               / two["particle_steps_per_s"])
+    base = by_name.get(ONE_SIDED, {})
+    for key, name in OPTIONAL_MODELS:
+        model = by_name.get(name, {})
+        if "particle_steps_per_s" in base and "particle_steps_per_s" in model:
+            ratios[key] = base["particle_steps_per_s"] / model["particle_steps_per_s"]
     return ratios
 
 

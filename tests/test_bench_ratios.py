@@ -17,6 +17,12 @@ def test_two_sided_ratio_is_time_per_particle_step_with_over_without():
     assert run_bench.cost_ratios(rows)["two_sided_body_time_ratio"] == pytest.approx(1.25)
 
 
+def test_linear_no_slip_ratio_is_against_the_same_base_run():
+    rows = {run_bench.ONE_SIDED: {"particle_steps_per_s": 3.0e6},
+            run_bench.LINEAR_NO_SLIP: {"particle_steps_per_s": 2.5e6}}
+    assert run_bench.cost_ratios(rows) == {"linear_no_slip_time_ratio": pytest.approx(1.2)}
+
+
 def test_a_failed_row_gives_no_ratio():
     rows = {run_bench.ONE_SIDED: {"particle_steps_per_s": 3.0e6},
             run_bench.TWO_SIDED: {"error": "killed"}}
