@@ -37,6 +37,7 @@ CASE_VARIANT_RUNS = {"cylinder-re20": ("cylinder-re20-d-over-dp-10-linear",),
                      "cylinder-re200": ("cylinder-re200-d-over-dp-15", "cylinder-re200-9s",
                                        "cylinder-re200-blockage-10", "cylinder-re200-width-25",
                                        "cylinder-re200-blockage-10-d-over-dp-15",
+                                       "cylinder-re200-blockage-10-d-over-dp-15-linear",
                                        "cylinder-re200-blockage-10-d-over-dp-25",
                                        "cylinder-re200-blockage-10-d-over-dp-30")}
 #: the Re 20 case (20 D across, its scheme) at three D/dp, for its convergence in D/dp (D/20

@@ -903,6 +903,25 @@ def resolution_10d_run(per_d: int) -> dict:
                     *NARROW_RE200, *RESOLUTION_10D_SETS[per_d])
 
 
+# Predicted in the commit that adds this test, before the run. The 10 D case with Adami's no-slip
+# velocity: Cd 1.0423, Cl amplitude 0.2459, St 0.2170 at D/15 and 1.3364, 0.5468, 0.2052 at D/20.
+# At Re 100 the linear velocity moved Cd and the Cl amplitude 0.55-0.58 of the way from D/15 to
+# D/20 and St a little past it. Predicted at D/15: Cd 1.12-1.25, Cl amplitude 0.33-0.45, St
+# 0.207-0.214, each strictly between Adami's D/15 and D/20 (all three pass; St the likeliest to
+# miss, by passing D/20's).
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re200_linear_no_slip_at_d15_lies_towards_d20(key):
+    """The Re 200 case 10 D across at D/15 with the linear no-slip velocity: each coefficient
+    strictly between Adami's at D/15 and at D/20, as at Re 100."""
+    coarse = body(resolution_10d_run(15))[key]
+    fine = body(resolution_10d_run(20))[key]
+    linear = body(run_case("cylinder-re200",
+                           VALIDATION_OUT / f"{RE200_RESOLUTION_10D[15]}-linear", *NARROW_RE200,
+                           *RESOLUTION_10D_SETS[15], DFG_LINEAR_NO_SLIP))[key]
+    assert min(coarse, fine) < linear < max(coarse, fine)
+
+
 # Set in f3cadef, before either new run (the D/20 one is recorded), and revised after a
 # review while the D/25 run was at 7 % (no result seen). Predicted: St about 0.2013 at D/25
 # (the 20 D case's step from D/15 to D/20, 0.208 to 0.2005, taken as second-order and
