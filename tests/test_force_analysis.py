@@ -714,8 +714,8 @@ def test_wall_time_of_a_resumed_run_gives_every_legs_loop_time():
 
 
 def test_scheme_label_names_what_differs_from_the_default_walls_and_body():
-    """The report's scheme cell: kernel, h/dp and shifting, plus a two-sided body and a wall
-    type other than Adami's when a run has them."""
+    """The report's scheme cell: kernel, h/dp and shifting, plus a two-sided body, a wall
+    type other than Adami's and a no-slip velocity other than Adami's when a run has them."""
     from coupling.flow_report import scheme_label
 
     fluid = {"kernel": "wendland_c2", "h_factor": 2.0, "shifting": "lind"}
@@ -724,3 +724,6 @@ def test_scheme_label_names_what_differs_from_the_default_walls_and_body():
     dbc = {"config": {"fluid": fluid, "walls": {"type": "dbc"},
                       "bodies": {"c": {"two_sided": True}}}}
     assert scheme_label(dbc) == "Wendland C2, h = 2 dp, shifting lind, two-sided body, DBC walls"
+    linear = {"config": {"fluid": fluid, "walls": {"type": "adami", "no_slip_velocity": "linear"},
+                         "bodies": {"c": {}}}}
+    assert scheme_label(linear) == "Wendland C2, h = 2 dp, shifting lind, linear no-slip velocity"
