@@ -903,6 +903,10 @@ def resolution_10d_run(per_d: int) -> dict:
                     *NARROW_RE200, *RESOLUTION_10D_SETS[per_d])
 
 
+# Measured (clean f902311, 1826 s, after this prediction): Cd 1.0919, Cl amplitude 0.3130, St
+# 0.2146, each between Adami's D/15 and D/20 (all three pass), but only 0.17, 0.22 and 0.20 of the
+# way, not Re 100's 0.55-0.58: all three predicted ranges missed (Cd and Cl below, St 0.0006
+# above). At Re 200 D/15 the linear velocity buys a fifth of the step to D/20.
 # Predicted in the commit that adds this test, before the run. The 10 D case with Adami's no-slip
 # velocity: Cd 1.0423, Cl amplitude 0.2459, St 0.2170 at D/15 and 1.3364, 0.5468, 0.2052 at D/20.
 # At Re 100 the linear velocity moved Cd and the Cl amplitude 0.55-0.58 of the way from D/15 to
