@@ -351,6 +351,18 @@ class Simulation:
 
     #: per-particle arrays of the linear no-slip velocity (one row each without it)
     WALL_FRAME_ARRAYS = ("wall_normal", "wall_depth")
+    #: what a checkpoint without an optional array lacked
+    OPTIONAL_ARRAY_SOURCES = {
+        **dict.fromkeys(TWO_SIDED_ARRAYS, "this run has a two-sided body "
+                        "(bodies.<name>.two_sided = true)"),
+        **dict.fromkeys(WALL_FRAME_ARRAYS, "this run has walls.no_slip_velocity = 'linear', "
+                        "the checkpoint Adami's no-slip velocity"),
+    }
+
+    def _optional_arrays(self) -> tuple[str, ...]:
+        """The per-particle arrays of the optional models this run has switched on."""
+        return ((self.TWO_SIDED_ARRAYS if self.two_sided else ())
+                + (self.WALL_FRAME_ARRAYS if self.linear_no_slip else ()))
 
     def _allocate_wall_frame(self, n: int) -> None:
         rows = n if self.linear_no_slip else 1
@@ -616,12 +628,8 @@ class Simulation:
         if self.viscosity_id == VISCOSITY_SPS:
             self.sps_tau = extend_rows(self.sps_tau, extra)
             self.eddy_viscosity = extend_rows(self.eddy_viscosity, extra)
-        if self.two_sided:
-            for name in self.TWO_SIDED_ARRAYS:
-                setattr(self, name, extend_rows(getattr(self, name), extra))
-        if self.linear_no_slip:
-            for name in self.WALL_FRAME_ARRAYS:
-                setattr(self, name, extend_rows(getattr(self, name), extra))
+        for name in self._optional_arrays():
+            setattr(self, name, extend_rows(getattr(self, name), extra))
         self._index_lists()
 
     def reorder(self) -> None:
@@ -637,12 +645,8 @@ class Simulation:
         if self.viscosity_id == VISCOSITY_SPS:
             self.sps_tau = np.ascontiguousarray(self.sps_tau[order])
             self.eddy_viscosity = np.ascontiguousarray(self.eddy_viscosity[order])
-        if self.two_sided:
-            for name in self.TWO_SIDED_ARRAYS:
-                setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
-        if self.linear_no_slip:
-            for name in self.WALL_FRAME_ARRAYS:
-                setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        for name in self._optional_arrays():
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         self._index_lists()
 
     # ------------------------------------------------------------------- guard
@@ -807,10 +811,7 @@ class Simulation:
         if self.viscosity_id == VISCOSITY_SPS:
             extra["sps_tau"] = self.sps_tau
             extra["eddy_viscosity"] = self.eddy_viscosity
-        if self.two_sided:
-            extra.update({name: getattr(self, name) for name in self.TWO_SIDED_ARRAYS})
-        if self.linear_no_slip:
-            extra.update({name: getattr(self, name) for name in self.WALL_FRAME_ARRAYS})
+        extra.update({name: getattr(self, name) for name in self._optional_arrays()})
         if self.open_boundaries is not None:
             attrs.update(self.open_boundaries.checkpoint_attrs())
         return self.particles.arrays(), attrs, extra
@@ -840,19 +841,13 @@ class Simulation:
             self.sps_tau = np.array(extra["sps_tau"])
             self.eddy_viscosity = np.array(extra["eddy_viscosity"])
         self._allocate_two_sided(n)
-        if self.two_sided:
-            if "side_normal" not in extra:
-                raise ValueError("the checkpoint was written without two-sided bodies; this run "
-                                 "has one (bodies.<name>.two_sided = true): start it afresh")
-            for name in self.TWO_SIDED_ARRAYS:
-                setattr(self, name, np.array(extra[name]))
         self._allocate_wall_frame(n)
-        if self.linear_no_slip:
-            if "wall_depth" not in extra:
-                raise ValueError("the checkpoint was written with Adami's no-slip velocity; this "
-                                 "run has walls.no_slip_velocity = 'linear': start it afresh")
-            for name in self.WALL_FRAME_ARRAYS:
-                setattr(self, name, np.array(extra[name]))
+        missing = [name for name in self._optional_arrays() if name not in extra]
+        if missing:
+            raise ValueError(f"the checkpoint was written without {missing[0]}: "
+                             f"{self.OPTIONAL_ARRAY_SOURCES[missing[0]]}: start it afresh")
+        for name in self._optional_arrays():
+            setattr(self, name, np.array(extra[name]))
         if self.open_boundaries is not None:
             self.open_boundaries.restore_attrs(attrs)
         self.cells = CellList(self.grid, n)
