@@ -215,6 +215,134 @@ def drag_parts(summary: dict, run_dir: Path) -> tuple[float, float]:
     return pressure, b["cd_mean"] - pressure
 
 
+#: the DFG finite-element reference (coupling.fem_reference), kept with the runs
+DFG_FEM_REFERENCE = "dfg-2d-1-fem"
+#: the DFG runs whose parts and wall pressure are set against the reference, coarse to fine
+DFG_REFERENCE_RUNS = (DFG_RESOLUTION[10], DFG_RESOLUTION[20], DFG_RESOLUTION[40],
+                      f"{DFG_RESOLUTION[10]}-linear", f"{DFG_RESOLUTION[20]}-linear")
+
+
+def dfg_wall_pressure(summary: dict, run_dir: Path, reference: dict) -> dict | None:
+    """An SPH run's boundary-particle pressure on the cylinder against the finite-element
+    reference's wall pressure (None without the run's body-surface file).
+
+    The SPH pressure (the Adami extrapolation, on the particles dp/2 inside the surface,
+    averaged over the frames in the analysis window) is made kinematic (/ρ0) and shifted by
+    its mean difference from the reference, since a weakly compressible run's pressure level
+    is its own. Returns the angles from the rear stagnation point (sorted), both pressures
+    there, each one's front-back difference p(π) - p(0) (free of the level), and the
+    front stagnation deficit (reference - SPH at π) over the reference's p(π)."""
+    from coupling.fem_reference import wall_pressure_at
+    from coupling.flow_monitors import read_surface_frames
+
+    path = run_dir / "body_surface_cylinder.h5"
+    if not path.exists():
+        return None
+    static, frames = read_surface_frames(path)
+    t0, t1 = summary["metrics"]["bodies"]["cylinder"]["analysis_window_s"]
+    inside = [f for f in frames if t0 - 1e-6 <= f["time"] <= t1 + 1e-6]
+    if not inside:
+        return None
+    center = np.asarray(summary["config"]["bodies"]["cylinder"]["center"], dtype=float)
+    rel = inside[-1]["surface_position"] - center
+    angle = np.mod(np.arctan2(rel[:, 1], rel[:, 0]), 2.0 * math.pi)
+    order = np.argsort(angle)
+    angle = angle[order]
+    sph = np.mean([f["pressure"] for f in inside], axis=0)[order] / summary["config"][
+        "fluid"]["rho0"]
+    exact = wall_pressure_at(reference, angle)
+    sph = sph - np.mean(sph - exact)
+
+    def at(values, where):
+        return float(np.interp(where, angle, values, period=2.0 * math.pi))
+
+    front = wall_pressure_at(reference, np.array([math.pi]))[0]
+    return {"angle": angle, "sph": sph, "reference": exact,
+            "delta_p_sph": at(sph, math.pi) - at(sph, 0.0),
+            "delta_p_reference": float(front - wall_pressure_at(reference, np.array([0.0]))[0]),
+            "front_deficit_rel": float((front - at(sph, math.pi)) / front)}
+
+
+def dfg_reference_section(lines: list[str], load, rev, pct, runs: Path, images: Path) -> None:
+    """The SPH's pressure and viscous parts of cD and its wall pressure against the
+    finite-element reference (DFG_FEM_REFERENCE), with a plot of the wall pressures."""
+    reference = load(DFG_FEM_REFERENCE)
+    if reference is None:
+        lines += ["The finite-element reference `dfg-2d-1-fem` is not computed yet "
+                  "(`python -m coupling.fem_reference`).", ""]
+        return
+    from coupling.fem_reference import finest
+
+    rows = reference["rows"]
+    fine = finest(reference)
+    levels = ", ".join(f"D/{r['diameter_over_body_size']:.0f}" for r in rows)
+    lines += [
+        "### Against a finite-element reference: the split of cD", "",
+        "Schäfer & Turek publish cD, not its split. `dfg-2d-1-fem` (`python -m "
+        "coupling.fem_reference`; `structure.flow_reference`) solves the same steady flow "
+        f"with Taylor-Hood P2-P1 elements on curved triangles, {levels} on the cylinder "
+        f"({rows[0]['cells']:,} to {fine['cells']:,} cells). Its finest mesh gives cD "
+        f"{fine['cd']:.6f} (the surface integral {fine['cd_surface']:.6f}), cL "
+        f"{fine['cl']:.6f} and Δp {fine['delta_p']:.5f} m²/s², inside the published bounds "
+        "(5.57–5.59, 0.0104–0.0110, 0.1172–0.1176), and the split pressure "
+        f"{fine['cd_pressure']:.4f} + viscous {fine['cd_viscous']:.4f} (the coarsest mesh: "
+        f"{rows[0]['cd_pressure']:.4f} + {rows[0]['cd_viscous']:.4f}). Commit {rev(reference)}.",
+        "",
+        "Each SPH run's parts against it, and its boundary particles' pressure (window mean, "
+        "/ρ0, shifted to the reference's mean level on the wall) against the reference's "
+        "wall pressure: the front-back difference Δp = p(front) − p(rear), which needs no "
+        "shift, and the front stagnation pressure's deficit.", "",
+        "| run | D/dp | pressure part | error | viscous part | error | Δp (reference "
+        f"{fine['delta_p']:.4f}) | front stagnation deficit | commit |",
+        "|---|---|---|---|---|---|---|---|---|"]
+    curves = []
+    for run in DFG_REFERENCE_RUNS:
+        s = load(run)
+        if s is None:
+            continue
+        pressure, viscous = drag_parts(s, runs / run)
+        wall = dfg_wall_pressure(s, runs / run, reference)
+        if wall is not None and not run.endswith("-linear"):
+            curves.append((run, dp_per_d(s), wall))
+        lines.append(
+            f"| {run} | {dp_per_d(s):.0f} | {_num(pressure, '.4f')} | "
+            f"{pct((pressure - fine['cd_pressure']) / fine['cd_pressure'])} | "
+            f"{_num(viscous, '.4f')} | {pct((viscous - fine['cd_viscous']) / fine['cd_viscous'])}"
+            f" | {_num(wall and wall['delta_p_sph'], '.4f')} | "
+            f"{pct(wall and wall['front_deficit_rel'])} | {rev(s)} |")
+    lines.append("")
+    if curves:
+        plot_dfg_wall_pressure(curves, reference, images)
+        lines += ["![DFG wall pressure](img/dfg_wall_pressure.png)", ""]
+
+
+def plot_dfg_wall_pressure(curves: list[tuple[str, float, dict]], reference: dict,
+                           images: Path) -> None:
+    """The SPH runs' wall pressure against the reference's, around the cylinder."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = reference["wall_pressure"]
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    ax.plot(table["angle_deg"], table["pressure"], "k-", lw=2,
+            label="finite elements (P2-P1, finest mesh)")
+    for run, per_d, wall in curves:
+        ax.plot(np.degrees(wall["angle"]), wall["sph"], ".-", ms=3, lw=0.8,
+                label=f"SPH D/{per_d:.0f} ({run})")
+    ax.set_xlabel("angle from the rear stagnation point (degrees)")
+    ax.set_ylabel("wall pressure / ρ (m²/s², shifted to the reference's mean)")
+    ax.set_xlim(0, 360)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("DFG 2D-1: pressure on the cylinder, window mean")
+    fig.tight_layout()
+    images.mkdir(parents=True, exist_ok=True)
+    fig.savefig(images / "dfg_wall_pressure.png", dpi=110)
+    plt.close(fig)
+
+
 def _series_text(values: list[float]) -> str:
     """'a, b, c (steps +x and +y, ratio r)' for three values at a constant refinement."""
     steps = [b - a for a, b in zip(values[:-1], values[1:], strict=True)]
@@ -713,6 +841,7 @@ def extremes_section(lines: list[str], load, missing, rev) -> None:
 def flow_sections(lines: list[str], load, missing, rev, pct, runs: Path, images: Path) -> None:
     poiseuille_section(lines, load, missing, rev, pct)
     dfg_section(lines, load, missing, rev, pct, runs)
+    dfg_reference_section(lines, load, rev, pct, runs, images)
     cylinder_section(lines, load, missing, rev, pct, runs)
     speed_accuracy_section(lines, load, missing, rev, pct, runs)
     currents_section(lines, load, missing, rev, pct, runs, images)

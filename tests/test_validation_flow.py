@@ -316,33 +316,85 @@ def test_dfg_linear_no_slip_raises_the_viscous_part(per_d):
     assert dfg_viscous_part(per_d, dfg_linear_run(per_d)) > DFG_ADAMI_VISCOUS_PART[per_d]
 
 
-#: What the linear no-slip velocity does to the DFG viscous part (measured at clean 1410595).
-DFG_LINEAR_MEASURED = (
-    "Measured with the linear no-slip velocity (body and channel walls; docs/runs/"
-    "dfg-2d-1-d-over-dp-10-linear, 158 s, and dfg-2d-1-linear, 886 s, clean 1410595; over 6-8 "
-    "s): viscous part 2.0976 at D/10 and 2.0291 at D/20, a step of -0.0685, where Adami's gives "
-    "2.0650 and 2.0252 (-0.0398). Target: a step of at most half Adami's, 0.0199. Predicted "
-    "(before the runs): a step of -0.03 to -0.045 and this test failing; it failed by more than "
-    "predicted. cD 5.4823 (-1.75 %) and 5.4482 (-2.36 %), against 5.3797 and 5.4513 with "
-    "Adami's; pressure part 3.3848 and 3.4192 (Adami's 3.3147, 3.4261). So at D/10 the linear "
-    "velocity raises both parts (+0.033 viscous, +0.070 pressure), and at D/20 it changes "
-    "neither by more than 0.007: Adami's mirror error matters at D/10 and hardly at D/20, and "
-    "the viscous part's fall with dp, steeper with the linear velocity, does not come from the "
-    "wall velocity. Suspected cause, still open: the near-wall particle layer and the Morris "
-    "operator across it (the static check on the case's lattice gives a shear force 5-10 % "
-    "low with either velocity), or a viscous part that really converges downwards while the "
-    "pressure part rises (no published split of the DFG cD is in ../shared/references to "
-    "tell).")
+#: How far each halving of dp may leave a part's error against the finite-element reference:
+#: a first-order error's ratio is 0.5; the rest is room for the 2 s window means' own scatter
+#: (about 0.003 in cD, a tenth of the D/20 error)
+DFG_REFERENCE_ERROR_RATIO = 0.75
+
+
+def dfg_reference_parts() -> dict[str, float]:
+    """The finite-element reference's pressure and viscous parts of cD (docs/runs/dfg-2d-1-fem,
+    its finest mesh; tests/test_flow_reference.py checks that they are converged)."""
+    from coupling.fem_reference import finest
+    from tests.test_flow_reference import fem_reference
+
+    row = finest(fem_reference())
+    return {"pressure": row["cd_pressure"], "viscous": row["cd_viscous"]}
+
+
+def dfg_parts(per_d: int, scheme: str) -> dict[str, float]:
+    """An SPH run's pressure and viscous parts of cD (coupling.flow_report.drag_parts)."""
+    from coupling.flow_report import drag_parts
+
+    if scheme == "linear":
+        summary, run = dfg_linear_run(per_d), f"{DFG_RESOLUTION[per_d]}-linear"
+    else:
+        summary, run = dfg_resolution_run(per_d), DFG_RESOLUTION[per_d]
+    pressure, viscous = drag_parts(summary, VALIDATION_OUT / run)
+    return {"pressure": pressure, "viscous": viscous}
+
+
+# Written after the finite-element reference (coupling.fem_reference, this commit) and after all
+# the SPH runs it judges, so these are checks of recorded runs, not predictions. The reference's
+# viscous part is 1.9479; the SPH's (docs/validation.md) are Adami 2.0650, 2.0252, 1.9871 at D/10,
+# D/20, D/40 (errors +6.0, +4.0, +2.0 %) and linear 2.0976, 2.0291 at D/10, D/20 (+7.7, +4.2 %).
+# The viscous part's fall with dp, which test_dfg_linear_no_slip_halves_the_viscous_drift (removed
+# with this reference; its reason was DFG_LINEAR_MEASURED) took for a drift to be halved and could
+# not explain, is this convergence from above.
+@pytest.mark.validate
+@pytest.mark.parametrize("scheme, resolutions", [("adami", (10, 20, 40)), ("linear", (10, 20))])
+def test_dfg_viscous_part_converges_to_the_fem_reference(scheme, resolutions):
+    """The viscous part of cD approaches the finite-element reference's from one side, each
+    halving of dp leaving at most DFG_REFERENCE_ERROR_RATIO of the error (measured: Adami's
+    no-slip velocity 0.66 then 0.51, the linear one 0.54)."""
+    reference = dfg_reference_parts()["viscous"]
+    errors = [dfg_parts(per_d, scheme)["viscous"] - reference for per_d in resolutions]
+    assert all(e * errors[0] > 0 for e in errors), errors
+    for coarse, fine in zip(errors[:-1], errors[1:], strict=True):
+        assert abs(fine) <= DFG_REFERENCE_ERROR_RATIO * abs(coarse), errors
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason=DFG_LINEAR_MEASURED)
-def test_dfg_linear_no_slip_halves_the_viscous_drift():
-    """Whether the viscous part's fall with dp (-0.040 from D/10 to D/20 with Adami's no-slip
-    velocity) comes from the wall velocity: with the linear one the step is at most half."""
-    steps = [dfg_viscous_part(k, dfg_linear_run(k)) for k in (10, 20)]
-    adami = DFG_ADAMI_VISCOUS_PART[20] - DFG_ADAMI_VISCOUS_PART[10]
-    assert abs(steps[1] - steps[0]) <= 0.5 * abs(adami)
+def test_dfg_d40_viscous_part_within_3_percent_of_the_fem_reference():
+    """The finest run's viscous part against the reference, at the issue's 3 % for cD
+    (measured: 1.9871 against 1.9479, +2.0 %)."""
+    reference = dfg_reference_parts()["viscous"]
+    assert abs(dfg_parts(40, "adami")["viscous"] - reference) < 0.03 * reference
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=(
+    "Measured: the pressure part of cD at D/40 (docs/runs/dfg-2d-1-d-over-dp-40, over 6-8 s) "
+    "is 3.4640 against the finite-element reference's 3.6315 (docs/runs/dfg-2d-1-fem, P2-P1 at "
+    "D/160 on the cylinder; its cD 5.579535 matches the benchmark's 5.5795), -4.6 %; target: "
+    "within 3 %, the issue's figure for cD. At D/10 and D/20 it is 3.3147 (-8.7 %) and 3.4261 "
+    "(-5.7 %): the error shrinks to 0.65 then 0.82 of itself, slower than first order, towards "
+    "an extrapolated 3.48 (-4.1 %). The case's cD of 5.451 (-2.3 %) at D/20 and D/40 is inside "
+    "its 3 % because this deficit is partly offset by the viscous part's +2.0 to +4.0 %. Where "
+    "it sits (the boundary particles' pressure, coupling.flow_report.dfg_wall_pressure, over the "
+    "6-8 s frames, against the reference's on the wall): shifted to the reference's mean level, "
+    "the front stagnation pressure is low by 14.8, 7.5 and 4.6 % of the reference's 132 Pa at "
+    "D/10, D/20 and D/40, and the front-back difference, which needs no shift, is 0.1009, "
+    "0.1077 and 0.1115 m^2/s^2 against 0.1175. Suspected cause: "
+    "Adami's wall pressure is the Shepard mean of the fluid pressures within the kernel, so it "
+    "is the pressure at the fluid's mean distance from the wall (1-2 dp out), with a term for "
+    "the wall's acceleration and gravity but none for the flow's own pressure gradient; at the "
+    "front stagnation point the pressure falls away from the wall, so the wall value is low. "
+    "That part shrinks with dp; what does not shrink as fast is not yet located."))
+def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
+    """The finest run's pressure part against the reference, at the issue's 3 % for cD."""
+    reference = dfg_reference_parts()["pressure"]
+    assert abs(dfg_parts(40, "adami")["pressure"] - reference) < 0.03 * reference
 
 
 #: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
@@ -387,18 +439,22 @@ def test_dfg_d_over_dp_40_within_target():
     "-0.040 and -0.038, ratio 0.96: not converging at these resolutions); from D/20 to D/40 "
     "the two steps cancel (docs/validation.md gives both, from "
     "coupling.flow_report.drag_parts). So the total's flat last step is not evidence of "
-    "convergence. Suspected cause of the viscous part's drift, not tested: the wall shear of "
-    "the Morris term against Adami's extrapolated wall velocity; not the Lind shifting, "
+    "convergence. A finite-element solution of the same flow (docs/runs/dfg-2d-1-fem, "
+    "Taylor-Hood P2-P1, cD 5.579535 at D/160 on the cylinder, the benchmark's 5.5795) splits "
+    "cD into pressure 3.6315 and viscous 1.9479: the SPH's viscous part converges to it at "
+    "first order from above (+6.0, +4.0, +2.0 %; "
+    "test_dfg_viscous_part_converges_to_the_fem_reference), so its fall is convergence, not a "
+    "drift, and the pressure part lags (-8.7, -5.7, -4.6 %; "
+    "test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference). Not the Lind shifting, "
     "without which the viscous part falls too (-0.051 from D/10 to D/20; "
     "test_dfg_case_scheme_variant[noshift-*]). With DBC walls the viscous part rises instead "
-    "(1.4352, 1.6653 at D/10, D/20; test_dfg_case_scheme_variant[dbc-*]): the two wall "
-    "treatments approach from opposite sides, so if each stays monotone the viscous part's "
-    "limit is at most 1.987, and with the pressure part's extrapolated 3.48 cD's is at most "
-    "about 5.47 (-2.0 %): the converged error may be larger than D/40's. For the record, the "
-    "boundary particles' (Adami-extrapolated, dp/2 inside the surface) front-back pressure "
-    "difference is 0.100, "
-    "0.108, 0.1115 m^2/s^2 (means of the 6, 7 and 8 s frames), rising towards the published "
-    "0.1172-0.1176 (Schäfer & Turek 1996; not in ../shared/references)."))
+    "(1.4352, 1.6653 at D/10, D/20; test_dfg_case_scheme_variant[dbc-*]), from below the "
+    "reference. With the pressure part's extrapolated 3.48 and the viscous part's 1.948, cD's "
+    "limit is about 5.43 (-2.6 %): the converged error is larger than D/40's, and the pressure "
+    "part is where it is. The boundary particles' (Adami-extrapolated, dp/2 inside the "
+    "surface) front-back pressure difference is 0.100, 0.108, 0.1115 m^2/s^2 (means of the 6, "
+    "7 and 8 s frames), rising towards the reference's 0.1175 and the published 0.1172-0.1176 "
+    "(Schäfer & Turek 1996; not in ../shared/references)."))
 def test_dfg_refinement_steps_shrink():
     """Convergence in D/dp: the change in cD from D/20 to D/40 is at most
     DFG_FIRST_ORDER_STEP_RATIO times the change from D/10 to D/20 (signs not compared), and
