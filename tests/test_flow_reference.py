@@ -103,3 +103,95 @@ def test_fem_reference_split_converges_with_the_mesh():
     assert DFG_DELTA_P_BAND[0] <= fine["delta_p"] <= DFG_DELTA_P_BAND[1]
     for part in ("cd_pressure", "cd_viscous"):
         assert abs(fine[part] - medium[part]) < 1e-3 * abs(fine[part]), part
+
+
+# ------------------------------------------------------- the SPH operator on the exact pressure
+#: The resolutions of the static pressure checks, and the case's sound speed (c0 = 10 U_max)
+#: against one so high that the density stays at ρ0 (the incompressible limit)
+STATIC_RESOLUTIONS = (20, 40, 80)
+CASE_C0, INCOMPRESSIBLE_C0 = 3.0, 300.0
+
+
+@pytest.fixture(scope="module")
+def exact_pressure(tmp_path_factory):
+    """The reference (D/40 on the cylinder: pressure part 3.6302) at the fluid ring points of
+    tests.test_no_slip.fitted_ring_simulation for each of STATIC_RESOLUTIONS, and on the wall
+    at 1° steps from the rear stagnation point: (forces, {per_d: kinematic pressures}, wall)."""
+    from meshes.channel import dfg_channel_msh
+    from structure.flow_reference import solve_dfg_channel
+    from tests.test_no_slip import fitted_ring_simulation
+
+    points = {}
+    for per_d in STATIC_RESOLUTIONS:
+        sim, n_f = fitted_ring_simulation(per_d)
+        points[per_d] = sim.particles.position[:n_f, :2].copy()
+    angle = np.radians(np.arange(360.0))
+    wall = np.array([0.2, 0.2]) + 0.05 * np.column_stack([np.cos(angle), np.sin(angle)])
+    msh = dfg_channel_msh(tmp_path_factory.mktemp("fem") / "dfg.msh", body_size=0.0025,
+                          far_size=0.02)
+    forces = solve_dfg_channel(msh, pressure_probes=np.concatenate([*points.values(), wall]))
+    values, start = {}, 0
+    for per_d, xy in points.items():
+        values[per_d] = np.array(forces.probe_pressure[start:start + len(xy)])
+        start += len(xy)
+    return forces, values, np.array(forces.probe_pressure[start:])
+
+
+def static_pressure_part(per_d: int, c0: float, kinematic: np.ndarray) -> float:
+    """The pressure part of cD that the pair loop gives the cylinder of
+    tests.test_no_slip.fitted_ring_simulation when its fluid carries the reference's pressure
+    (ρ0 = 1000, no background): each fluid particle's density from the Tait EOS at that
+    pressure and its mass ρ dp², so that its volume stays the lattice's dp², as a compressed
+    fluid's particles would draw together to keep; the body's pressure and density are
+    Adami's extrapolation, with the fixed mass ρ0 dp² the runs give every particle."""
+    from fluid.equations import tait_density
+    from fluid.forces import BodyForces
+    from tests.test_no_slip import fitted_ring_simulation
+
+    sim, n_f = fitted_ring_simulation(per_d, c0=c0)
+    p, s, dp = sim.particles, sim.scheme, 0.1 / per_d
+    for i in range(n_f):
+        p.density[i] = tait_density(1000.0 * kinematic[i], s.rho0, s.b_coeff, s.gamma)
+    p.mass[:n_f] = p.density[:n_f] * dp * dp
+    sim.start()
+    _, pressure, _ = BodyForces(sim, [(0.2, 0.2)]).particle_forces(0)
+    return 2.0 * float(pressure[:, 0].sum()) / (1000.0 * 0.2**2 * 0.1)
+
+
+def test_static_pressure_part_loses_the_wall_particles_compression(exact_pressure):
+    """The body's particles keep their spacing but the pair loop gives them the volume
+    m/ρ_w, with ρ_w the Tait density of their extrapolated pressure P_w: so the pressure
+    force on them carries ρ0/ρ_w = (1 + P_w/B)^(-1/γ), about 1 - P_w/(ρ0 c0²). Over the
+    reference's wall pressure that factor takes -1.19 % off the pressure part at the case's
+    c0 = 10 U_max = 3 m/s (computed here); measured as the ratio of the static pressure part
+    at c0 = 3 and 300 m/s: -1.13, -1.16, -1.18 % at D/20, D/40, D/80 (the static part
+    itself -4.96, -2.95, -2.35 % at c0 = 3, against -8.7, -5.7 and -4.6 % in the runs at
+    D/10, D/20 and D/40, whose particles are not on rings). Target: within 0.15
+    percentage points of the factor at each, so that the factor, not the kernel, is the
+    cause."""
+    forces, values, wall = exact_pressure
+    angle = np.radians(np.arange(360.0))
+    b = 1000.0 * CASE_C0**2 / 7.0
+    pressure = 1000.0 * wall
+    factor = np.sum(pressure * (1 + pressure / b) ** (-1 / 7) * np.cos(angle)) / np.sum(
+        pressure * np.cos(angle)) - 1.0
+    assert factor == pytest.approx(-0.0119, abs=5e-4)
+    for per_d in STATIC_RESOLUTIONS:
+        ratio = (static_pressure_part(per_d, CASE_C0, values[per_d])
+                 / static_pressure_part(per_d, INCOMPRESSIBLE_C0, values[per_d]) - 1.0)
+        assert ratio == pytest.approx(factor, abs=1.5e-3), per_d
+
+
+def test_static_pressure_part_converges_in_the_incompressible_limit(exact_pressure):
+    """In the incompressible limit (c0 = 300 m/s) the static pressure part on fitted rings
+    approaches the reference's from below: measured -3.88, -1.81, -1.19 % at D/20, D/40,
+    D/80 (the steps shrink to 0.30 of the last; Richardson's limit about -0.9 %, so a part of
+    the operator's error, Adami's Shepard-mean wall pressure with no term for the flow's own
+    pressure gradient, stays at h = 2 dp). Target: each error below the last, and within the
+    issue's 3 % at D/40."""
+    forces, values, _ = exact_pressure
+    errors = [static_pressure_part(per_d, INCOMPRESSIBLE_C0, values[per_d])
+              / forces.cd_pressure - 1.0 for per_d in STATIC_RESOLUTIONS]
+    assert all(abs(fine) < abs(coarse) for coarse, fine in zip(errors[:-1], errors[1:],
+                                                                strict=True)), errors
+    assert abs(errors[1]) < 0.03, errors

@@ -157,18 +157,17 @@ def test_a_case_with_the_linear_no_slip_velocity_frames_its_walls_and_body():
     assert not np.any(sim.wall_depth[p.kind == FLUID])
 
 
-def ring_shear_ratios(per_d: int, mode: str, h_over_dp: float = 2.0) -> tuple[float, float]:
-    """A cylinder (D = 0.1 m, D/dp = per_d, rings of :func:`fluid.bodies.cylinder_rings_2d`) at
-    rest in the sheared ring u_θ = a (r − R) of fluid particles on body-fitted rings at
+def fitted_ring_simulation(per_d: int, h_over_dp: float = 2.0, **scheme: object
+                           ) -> tuple[Simulation, int]:
+    """A cylinder (D = 0.1 m at (0.2, 0.2), D/dp = per_d, rings of
+    :func:`fluid.bodies.cylinder_rings_2d`) in fluid particles on body-fitted rings at
     r = R + (k + ½) dp, each ring turned by half its spacing from the last, as the body's are:
-    the layout has no gap at the surface. Returns (the viscous torque about the axis with the
-    forces at the body particles, R times the sum of their tangential viscous forces), each
-    over the exact 2π R² μ a per unit length. The second is the wall shear force itself; the
-    first also carries the body particles' arms, which are shorter than R."""
-    from fluid.forces import BodyForces
-    from fluid.particles import BODY
+    a layout with no gap at the surface. The fluid comes first (its count is returned), at
+    rest at ρ0 = 1000; ``scheme`` overrides the SchemeParameters (Wendland C2, c0 = 10 m/s,
+    laminar ν = 1e-3). With the linear no-slip velocity the body's wall frames are set."""
+    from fluid.particles import BODY, Particles
 
-    dp, radius, shear, centre = 0.1 / per_d, 0.05, 4.0, np.array([0.2, 0.2])
+    dp, radius, centre = 0.1 / per_d, 0.05, np.array([0.2, 0.2])
     body = cylinder_rings_2d(centre, radius, dp, math.ceil(2 * h_over_dp))
     rings, phase = [], 0.0
     for k in range(math.ceil(2 * h_over_dp) + 4):
@@ -179,22 +178,33 @@ def ring_shear_ratios(per_d: int, mode: str, h_over_dp: float = 2.0) -> tuple[fl
         rings.append(centre + r_k * np.stack([np.cos(theta), np.sin(theta)], axis=1))
     fluid = np.concatenate(rings)
     n_f, n = len(fluid), len(fluid) + len(body)
-    from fluid.particles import Particles
-
     particles = Particles(
         position=np.concatenate([fluid, body.position]), velocity=np.zeros((n, 2)),
         density=np.full(n, 1000.0), pressure=np.zeros(n), mass=np.full(n, 1000.0 * dp * dp),
         kind=np.concatenate([np.full(n_f, FLUID), np.full(len(body), BODY)]).astype(np.int8),
         body_id=np.concatenate([np.full(n_f, -1), np.zeros(len(body))]).astype(np.int32))
-    scheme = SchemeParameters(dp=dp, h=h_over_dp * dp, rho0=1000.0, c0=10.0, gamma=7.0,
-                              gravity=(0.0, 0.0), kernel="wendland_c2", viscosity="laminar",
-                              nu=1e-3, no_slip_velocity=mode)
-    sim = Simulation(particles, scheme, centre - 0.15, centre + 0.15)
+    parameters = {"dp": dp, "h": h_over_dp * dp, "rho0": 1000.0, "c0": 10.0, "gamma": 7.0,
+                  "gravity": (0.0, 0.0), "kernel": "wendland_c2", "viscosity": "laminar",
+                  "nu": 1e-3, **scheme}
+    sim = Simulation(particles, SchemeParameters(**parameters), centre - 0.15, centre + 0.15)
     if sim.linear_no_slip:
         normal, depth = np.zeros((n, 2)), np.zeros(n)
         normal[n_f:], depth[n_f:] = body_wall_frame(body, dp)
         sim.set_wall_frame(normal, depth)
-    d = fluid - centre
+    return sim, n_f
+
+
+def ring_shear_ratios(per_d: int, mode: str, h_over_dp: float = 2.0) -> tuple[float, float]:
+    """The cylinder of :func:`fitted_ring_simulation` at rest in the sheared ring
+    u_θ = a (r − R) of its fluid rings. Returns (the viscous torque about the axis with the
+    forces at the body particles, R times the sum of their tangential viscous forces), each
+    over the exact 2π R² μ a per unit length. The second is the wall shear force itself; the
+    first also carries the body particles' arms, which are shorter than R."""
+    from fluid.forces import BodyForces
+
+    radius, shear, centre = 0.05, 4.0, np.array([0.2, 0.2])
+    sim, n_f = fitted_ring_simulation(per_d, h_over_dp, no_slip_velocity=mode)
+    d = sim.particles.position[:n_f] - centre
     r = np.hypot(d[:, 0], d[:, 1])
     speed = shear * (r - radius)
     sim.particles.velocity[:n_f] = np.stack([-speed * d[:, 1] / r, speed * d[:, 0] / r], 1)
