@@ -137,6 +137,12 @@ class WallsSection:
         "ratio per wall particle).",
         choices=("adami", "linear"),
     )
+    constant_volume: bool = option(
+        False, "Adami walls and bodies keep the volume dp^dim of their lattice: each boundary "
+        "particle's mass follows its extrapolated density, where with a fixed mass its volume "
+        "m/rho_w shrinks under pressure and the pressure force with it (1.2 % of the DFG "
+        "pressure drag at c0 = 10 U_max). Adami walls and one-sided bodies only.",
+    )
 
 
 @dataclass(frozen=True)
@@ -694,6 +700,15 @@ def config_from_table(table: dict, case_dir: Path | None = None) -> CaseConfig:
                 f"Key 'walls.no_slip_velocity' has value {cfg.walls.no_slip_velocity!r}, but "
                 f"walls.type = {cfg.walls.type!r}: the no-slip velocity is how Adami walls "
                 "extend the fluid's; with DBC walls leave it 'adami' (the default).")
+        if cfg.walls.constant_volume:
+            two_sided = [name for name, body in cfg.bodies if body.two_sided]
+            if cfg.walls.type != "adami" or two_sided:
+                raise ConfigError(
+                    "Key 'walls.constant_volume' has value true, but "
+                    + (f"walls.type = {cfg.walls.type!r}" if cfg.walls.type != "adami" else
+                       f"the bodies {two_sided} are two-sided")
+                    + ": a constant volume needs Adami walls (their density is extrapolated) "
+                    "and one-sided bodies (one state per particle); leave it false there.")
     if cfg.coupled:
         check_coupling(cfg, table.get("structure", {}))
     return cfg

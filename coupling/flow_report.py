@@ -54,7 +54,7 @@ DFG_RESOLUTION = {10: "dfg-2d-1-d-over-dp-10", 20: "dfg-2d-1", 40: "dfg-2d-1-d-o
 #: the DFG case's scheme with one thing changed (tests/test_validation_flow.py
 #: DFG_SCHEME_VARIANTS), each at D/10 and D/20: the run's name is DFG_RESOLUTION's plus
 #: "-" and the variant
-DFG_VARIANTS = ("noshift", "dbc", "linear")
+DFG_VARIANTS = ("noshift", "dbc", "linear", "constant-volume")
 #: the Re 200 case 10 D across at four D/dp, for its convergence at one width
 RE200_RESOLUTION_10D = {15: "cylinder-re200-blockage-10-d-over-dp-15",
                         20: "cylinder-re200-blockage-10",
@@ -120,6 +120,8 @@ def scheme_label(summary: dict) -> str:
         label += f", {walls['type'].upper()} walls"
     if walls.get("no_slip_velocity", "adami") != "adami":
         label += f", {walls['no_slip_velocity']} no-slip velocity"
+    if walls.get("constant_volume"):
+        label += ", constant wall volume"
     return label
 
 
@@ -170,7 +172,9 @@ def dfg_section(lines: list[str], load, missing, rev, pct, runs: Path | None = N
               "in the viscous term) instead of Adami's, a `-linear` row the case's scheme with "
               "the linear no-slip velocity (`walls.no_slip_velocity = 'linear'`: Adami's "
               "mirrored velocity scaled by each wall particle's depth over the fluid mean's "
-              "distance from the surface). cD's "
+              "distance from the surface), a `-constant-volume` row the case's scheme with "
+              "`walls.constant_volume` (each boundary particle's mass follows its extrapolated "
+              "density, so that its volume stays dp²). cD's "
               "pressure and viscous parts are over the same window (the pressure force's share "
               "of the mean drag, `coupling.flow_report.drag_parts`).", "",
               "| run | D/dp | scheme | cD | error | pressure part | viscous part | cL mean | "
@@ -219,7 +223,8 @@ def drag_parts(summary: dict, run_dir: Path) -> tuple[float, float]:
 DFG_FEM_REFERENCE = "dfg-2d-1-fem"
 #: the DFG runs whose parts and wall pressure are set against the reference, coarse to fine
 DFG_REFERENCE_RUNS = (DFG_RESOLUTION[10], DFG_RESOLUTION[20], DFG_RESOLUTION[40],
-                      f"{DFG_RESOLUTION[10]}-linear", f"{DFG_RESOLUTION[20]}-linear")
+                      *(f"{DFG_RESOLUTION[per_d]}-{variant}"
+                        for variant in ("linear", "constant-volume") for per_d in (10, 20)))
 
 
 def dfg_wall_pressure(summary: dict, run_dir: Path, reference: dict) -> dict | None:
@@ -302,7 +307,7 @@ def dfg_reference_section(lines: list[str], load, rev, pct, runs: Path, images: 
             continue
         pressure, viscous = drag_parts(s, runs / run)
         wall = dfg_wall_pressure(s, runs / run, reference)
-        if wall is not None and not run.endswith("-linear"):
+        if wall is not None and run in DFG_RESOLUTION.values():
             curves.append((run, dp_per_d(s), wall))
         lines.append(
             f"| {run} | {dp_per_d(s):.0f} | {_num(pressure, '.4f')} | "

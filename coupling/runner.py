@@ -66,6 +66,7 @@ def scheme_from_config(cfg: CaseConfig) -> SchemeParameters:
         smagorinsky=f.smagorinsky, blin=f.blin, background_pressure=f.background_pressure,
         two_sided_bodies=any(b.two_sided for _, b in cfg.bodies),
         no_slip_velocity=cfg.walls.no_slip_velocity,
+        constant_wall_volume=cfg.walls.constant_volume,
     )
 
 

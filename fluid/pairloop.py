@@ -316,7 +316,7 @@ def adami_wall_state(
     cell_index, order, cell_start, nx, ny, nz, period,
     h, alpha_d, rho0, b_coeff, gamma, gravity, no_slip, velocity_viscous, p_background,
     side_normal, side_offset, side, wall_pressure, wall_density,
-    wall_normal, wall_depth, reach_floor,
+    wall_normal, wall_depth, reach_floor, mass, wall_volume,
 ):
     r"""Generalised wall boundary of Adami, Hu & Adams (2012), eqs. 22–23 and 27.
 
@@ -367,6 +367,14 @@ def adami_wall_state(
     extrapolation is sphfsi's extension for thinner ones). A cylinder wider than twice the
     support has no fluid behind the plane through its axis inside any particle's support, so
     its front state is the one-sided one, bit for bit.
+
+    With ``wall_volume`` V > 0 (``walls.constant_volume``) the particle's mass becomes
+    m_w = ρ_w V, so that its volume m_w/ρ_w in the pair terms stays V = dp^dim, the space it
+    holds on its fixed lattice. With the runs' fixed mass m_w = ρ0 V instead, the volume
+    shrinks by ρ0/ρ_w ≈ 1 − (P_w − P_b)/(ρ0 c0²) where the wall is pressed, and the pressure
+    force it carries with it: 1.19 % of the DFG 2D-1 pressure drag at c0 = 10 U_max
+    (tests/test_flow_reference.py). Adami et al. (2012) write their wall terms with
+    volumes, which is this form. ``wall_volume`` = 0 leaves ``mass`` untouched.
     """
     dim = DIM
     reach_z = CELL_REACH if DIM == 3 else 0
@@ -448,6 +456,8 @@ def adami_wall_state(
             p_w = (sum_p + body) / sum_w
             wall_pressure[w] = p_w
             wall_density[w] = tait_density(p_w - p_background, rho0, b_coeff, gamma)
+            if wall_volume > 0.0:
+                mass[w] = wall_density[w] * wall_volume
             depth = wall_depth[w] if LINEAR_NO_SLIP else 0.0
             if no_slip[w] and depth > 0.0:
                 # x_w − x̄_w = Σ dx W / Σ W, so n·(x̄_w − x_w) = −n·Σ dx W / Σ W.
@@ -472,6 +482,8 @@ def adami_wall_state(
         else:
             wall_pressure[w] = p_background
             wall_density[w] = rho0
+            if wall_volume > 0.0:
+                mass[w] = rho0 * wall_volume
             for k in range(dim):
                 velocity_viscous[w, k] = velocity[w, k]
 

@@ -90,6 +90,9 @@ class SchemeParameters:
     #: (2 v_w − ṽ_w) or "linear" (the linear extension through the surface; needs each
     #: boundary particle's frame, :meth:`Simulation.set_wall_frame`)
     no_slip_velocity: str = "adami"
+    #: Adami walls and bodies keep the volume dp^dim of their lattice: their mass follows the
+    #: extrapolated density (:func:`fluid.pairloop.adami_wall_state`); one-sided bodies only
+    constant_wall_volume: bool = False
 
     @property
     def b_coeff(self) -> float:
@@ -298,6 +301,10 @@ class Simulation:
             raise ValueError(f"no_slip_velocity must be one of {NO_SLIP_VELOCITIES}, got "
                              f"{scheme.no_slip_velocity!r}")
         self.linear_no_slip = scheme.no_slip_velocity == "linear"
+        if scheme.constant_wall_volume and (self.wall_id == WALLS_DBC or self.two_sided):
+            raise ValueError("constant_wall_volume needs Adami walls and one-sided bodies")
+        #: the boundary particles' fixed volume, or 0 where their mass is fixed instead
+        self.wall_volume = scheme.dp**self.dim if scheme.constant_wall_volume else 0.0
         self._adami_wall_state = adami_wall_kernel(self.dim, self.kernel_id, periodic,
                                                    self.two_sided, self.linear_no_slip)
         self._sps_stress = (sps_stress_kernel(self.dim, self.kernel_id, periodic)
@@ -504,7 +511,7 @@ class Simulation:
                 s.h, self.alpha_d, s.rho0, s.b_coeff, s.gamma, self.gravity, self._no_slip,
                 self.velocity_viscous, s.background_pressure,
                 self.side_normal, self.side_offset, 1, p.pressure, p.density,
-                self.wall_normal, self.wall_depth, 0.5 * s.dp,
+                self.wall_normal, self.wall_depth, 0.5 * s.dp, p.mass, self.wall_volume,
             )
             if self.two_sided:
                 self._adami_wall_state(
@@ -515,6 +522,7 @@ class Simulation:
                     self.back_velocity_viscous, s.background_pressure,
                     self.side_normal, self.side_offset, -1, self.back_pressure,
                     self.back_density, self.wall_normal, self.wall_depth, 0.5 * s.dp,
+                    p.mass, 0.0,
                 )
             velocity_viscous = self.velocity_viscous
         else:

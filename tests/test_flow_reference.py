@@ -137,18 +137,20 @@ def exact_pressure(tmp_path_factory):
     return forces, values, np.array(forces.probe_pressure[start:])
 
 
-def static_pressure_part(per_d: int, c0: float, kinematic: np.ndarray) -> float:
+def static_pressure_part(per_d: int, c0: float, kinematic: np.ndarray,
+                         constant_volume: bool = False) -> float:
     """The pressure part of cD that the pair loop gives the cylinder of
     tests.test_no_slip.fitted_ring_simulation when its fluid carries the reference's pressure
     (ρ0 = 1000, no background): each fluid particle's density from the Tait EOS at that
     pressure and its mass ρ dp², so that its volume stays the lattice's dp², as a compressed
     fluid's particles would draw together to keep; the body's pressure and density are
-    Adami's extrapolation, with the fixed mass ρ0 dp² the runs give every particle."""
+    Adami's extrapolation, with the fixed mass ρ0 dp² the runs give every particle (or, with
+    ``constant_volume``, the mass ρ_w dp² of walls.constant_volume)."""
     from fluid.equations import tait_density
     from fluid.forces import BodyForces
     from tests.test_no_slip import fitted_ring_simulation
 
-    sim, n_f = fitted_ring_simulation(per_d, c0=c0)
+    sim, n_f = fitted_ring_simulation(per_d, c0=c0, constant_wall_volume=constant_volume)
     p, s, dp = sim.particles, sim.scheme, 0.1 / per_d
     for i in range(n_f):
         p.density[i] = tait_density(1000.0 * kinematic[i], s.rho0, s.b_coeff, s.gamma)
@@ -195,3 +197,25 @@ def test_static_pressure_part_converges_in_the_incompressible_limit(exact_pressu
     assert all(abs(fine) < abs(coarse) for coarse, fine in zip(errors[:-1], errors[1:],
                                                                 strict=True)), errors
     assert abs(errors[1]) < 0.03, errors
+
+
+def test_constant_wall_volume_restores_the_incompressible_pressure_part(exact_pressure):
+    """walls.constant_volume gives each body particle the mass ρ_w dp², so that its volume
+    stays dp² under pressure: the static pressure part at the case's c0 then matches the
+    incompressible limit's (c0 = 300 m/s, fixed mass) to within 0.15 % at each D/dp, where
+    with the fixed mass it is 1.13-1.18 % below (the test above), and the body particles'
+    masses are their extrapolated densities times dp², the fluid's untouched."""
+    from tests.test_no_slip import fitted_ring_simulation
+
+    forces, values, _ = exact_pressure
+    for per_d in STATIC_RESOLUTIONS:
+        constant = static_pressure_part(per_d, CASE_C0, values[per_d], constant_volume=True)
+        limit = static_pressure_part(per_d, INCOMPRESSIBLE_C0, values[per_d])
+        assert constant / limit - 1.0 == pytest.approx(0.0, abs=1.5e-3), per_d
+    sim, n_f = fitted_ring_simulation(20, c0=CASE_C0, constant_wall_volume=True)
+    sim.particles.density[:n_f] = 1010.0
+    sim.start()
+    p, dp = sim.particles, 0.1 / 20
+    np.testing.assert_allclose(p.mass[n_f:], p.density[n_f:] * dp * dp, rtol=1e-14)
+    assert p.density[n_f:].max() > 1000.0  # the pressed layers (the deepest see no fluid)
+    np.testing.assert_array_equal(p.mass[:n_f], 1000.0 * dp * dp)

@@ -232,3 +232,17 @@ def test_with_a_fitted_layout_the_linear_no_slip_velocity_gives_the_wall_shear(p
     _, adami = ring_shear_ratios(per_d, "adami")
     assert linear == pytest.approx(1.0, abs=0.03)
     assert abs(linear - 1.0) < abs(adami - 1.0)
+
+
+def test_constant_wall_volume_config_errors(tmp_path):
+    """walls.constant_volume needs Adami walls and one-sided bodies: each refusal names the
+    key, the value and what is allowed."""
+    with pytest.raises(ConfigError, match=r"walls.constant_volume.*walls.type = 'dbc'"):
+        load_case(CASES / "dfg-2d-1", ["walls.constant_volume=true", "walls.type=dbc"])
+    with pytest.raises(ConfigError, match=r"walls.constant_volume.*\['flag'\] are two-sided"):
+        load_case(CASES / "turek-hron-fsi1", ["walls.constant_volume=true",
+                                              "bodies.flag.two_sided=true"])
+    cfg = load_case(CASES / "dfg-2d-1", ["walls.constant_volume=true"])
+    assert cfg.walls.constant_volume
+    with pytest.raises(ValueError, match="constant_wall_volume needs Adami walls"):
+        fitted_ring_simulation(10, walls="dbc", constant_wall_volume=True)

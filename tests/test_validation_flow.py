@@ -316,6 +316,51 @@ def test_dfg_linear_no_slip_raises_the_viscous_part(per_d):
     assert dfg_viscous_part(per_d, dfg_linear_run(per_d)) > DFG_ADAMI_VISCOUS_PART[per_d]
 
 
+#: the DFG case's runs with the boundary particles' volume kept at dp² (walls.constant_volume)
+DFG_CONSTANT_VOLUME = "walls.constant_volume=true"
+#: the case's recorded pressure and viscous parts of cD at D/10 and D/20 (docs/runs, with the
+#: fixed wall mass), which the constant-volume runs are compared with
+DFG_CASE_PARTS = {10: {"pressure": 3.3147, "viscous": 2.0650},
+                  20: {"pressure": 3.4261, "viscous": 2.0252}}
+
+
+def dfg_constant_volume_parts(per_d: int) -> tuple[dict, dict[str, float]]:
+    from coupling.flow_report import drag_parts
+
+    run = f"{DFG_RESOLUTION[per_d]}-constant-volume"
+    summary = run_case("dfg-2d-1", VALIDATION_OUT / run, f"fluid.dp={dfg_dp(per_d)}",
+                       DFG_CONSTANT_VOLUME, NO_SNAPSHOTS)
+    pressure, viscous = drag_parts(summary, VALIDATION_OUT / run)
+    return summary, {"pressure": pressure, "viscous": viscous}
+
+
+# Predicted in the commit that adds these tests, before either run. The static check
+# (tests/test_flow_reference.py) shows the fixed wall mass taking 1.13-1.18 % off the pressure
+# part on the exact pressure field, and walls.constant_volume giving it back to within 0.15 %. In
+# a run the fluid next to the wall adjusts too (the pressed wall now repels a little more), so
+# the change need not be the static one. Predicted: the pressure part up by 0.8-1.6 % of itself
+# (3.341-3.368 at D/10, 3.454-3.481 at D/20), the viscous part within 0.01 of the case's (the
+# wall's volume enters the viscous term too, but the shear sits where the pressure is low), and
+# so cD 5.40-5.44 at D/10 and 5.47-5.51 at D/20, both within 3 % of 5.58.
+@pytest.mark.validate
+@pytest.mark.parametrize("per_d", [10, 20])
+def test_dfg_constant_wall_volume_raises_the_pressure_part(per_d):
+    """With the boundary particles' volume kept at dp² the pressure part of cD rises by at
+    least half the static check's 1.16 % over the case's run at the same D/dp, and cD stays
+    within 3 % of 5.58."""
+    summary, parts = dfg_constant_volume_parts(per_d)
+    assert parts["pressure"] > DFG_CASE_PARTS[per_d]["pressure"] * (1.0 + 0.5 * 0.0116), parts
+    assert abs(body(summary)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("per_d", [10, 20])
+def test_dfg_constant_wall_volume_leaves_the_viscous_part(per_d):
+    """The viscous part of cD within 0.01 of the case's run at the same D/dp."""
+    _, parts = dfg_constant_volume_parts(per_d)
+    assert parts["viscous"] == pytest.approx(DFG_CASE_PARTS[per_d]["viscous"], abs=0.01)
+
+
 #: How far each halving of dp may leave a part's error against the finite-element reference:
 #: a first-order error's ratio is 0.5; the rest is room for the 2 s window means' own scatter
 #: (about 0.003 in cD, a tenth of the D/20 error)
