@@ -140,8 +140,9 @@ class WallsSection:
     constant_volume: bool = option(
         False, "Adami walls and bodies keep the volume dp^dim of their lattice: each boundary "
         "particle's mass follows its extrapolated density, where with a fixed mass its volume "
-        "m/rho_w shrinks under pressure and the pressure force with it (1.2 % of the DFG "
-        "pressure drag at c0 = 10 U_max). Adami walls and one-sided bodies only.",
+        "m/rho_w shrinks under pressure and the pressure force on it with it (1.2 % of the DFG "
+        "pressure drag at c0 = 10 U_max in a static check; in the DFG runs the flow makes up "
+        "for it, and cD moves by under 0.2 %). Adami walls and one-sided bodies only.",
     )
 
 

@@ -372,9 +372,10 @@ def adami_wall_state(
     m_w = ρ_w V, so that its volume m_w/ρ_w in the pair terms stays V = dp^dim, the space it
     holds on its fixed lattice. With the runs' fixed mass m_w = ρ0 V instead, the volume
     shrinks by ρ0/ρ_w ≈ 1 − (P_w − P_b)/(ρ0 c0²) where the wall is pressed, and the pressure
-    force it carries with it: 1.19 % of the DFG 2D-1 pressure drag at c0 = 10 U_max
-    (tests/test_flow_reference.py). Adami et al. (2012) write their wall terms with
-    volumes, which is this form. ``wall_volume`` = 0 leaves ``mass`` untouched.
+    force it carries with it: 1.19 % of the DFG 2D-1 pressure drag at c0 = 10 U_max on a
+    frozen exact pressure field (tests/test_flow_reference.py). In a run the fluid makes up
+    for it (the DFG runs' cD moves by under 0.2 %). Adami et al. (2012) write their wall terms
+    with volumes, which is this form. ``wall_volume`` = 0 leaves ``mass`` untouched.
     """
     dim = DIM
     reach_z = CELL_REACH if DIM == 3 else 0

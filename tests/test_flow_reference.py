@@ -170,7 +170,9 @@ def test_static_pressure_part_loses_the_wall_particles_compression(exact_pressur
     itself -4.96, -2.95, -2.35 % at c0 = 3, against -8.7, -5.7 and -4.6 % in the runs at
     D/10, D/20 and D/40, whose particles are not on rings). Target: within 0.15
     percentage points of the factor at each, so that the factor, not the kernel, is the
-    cause."""
+    cause. This holds the fluid still; in a run it rearranges, and walls.constant_volume,
+    which removes the factor here (the test below), moves the DFG runs' pressure part by
+    -0.33 % and -0.09 % at D/10 and D/20 (tests/test_validation_flow.py)."""
     forces, values, wall = exact_pressure
     angle = np.radians(np.arange(360.0))
     b = 1000.0 * CASE_C0**2 / 7.0

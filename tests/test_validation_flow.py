@@ -334,6 +334,10 @@ def dfg_constant_volume_parts(per_d: int) -> tuple[dict, dict[str, float]]:
     return summary, {"pressure": pressure, "viscous": viscous}
 
 
+# Measured (clean ea4d11f, 164 s and 1076 s, after this prediction): cD 5.3706 at D/10 and 5.4500 at
+# D/20 (the case's 5.3797, 5.4513); pressure part 3.3039 and 3.4231, DOWN by 0.33 % and 0.09 %,
+# not up; viscous part 2.0667 and 2.0270 (+0.0017, +0.0018: the viscous test passes). Missed:
+# the pressure part's rise (both) and cD's range (both below it).
 # Predicted in the commit that adds these tests, before either run. The static check
 # (tests/test_flow_reference.py) shows the fixed wall mass taking 1.13-1.18 % off the pressure
 # part on the exact pressure field, and walls.constant_volume giving it back to within 0.15 %. In
@@ -342,8 +346,26 @@ def dfg_constant_volume_parts(per_d: int) -> tuple[dict, dict[str, float]]:
 # (3.341-3.368 at D/10, 3.454-3.481 at D/20), the viscous part within 0.01 of the case's (the
 # wall's volume enters the viscous term too, but the shear sits where the pressure is low), and
 # so cD 5.40-5.44 at D/10 and 5.47-5.51 at D/20, both within 3 % of 5.58.
+DFG_CONSTANT_VOLUME_MEASURED = (
+    "Measured with walls.constant_volume (docs/runs/dfg-2d-1-d-over-dp-10-constant-volume, "
+    "164 s, and dfg-2d-1-constant-volume, 1076 s, clean ea4d11f; over 6-8 s): pressure part "
+    "3.3039 at D/10 and 3.4231 at D/20, 0.33 % and 0.09 % BELOW the case's 3.3147 and 3.4261; "
+    "cD 5.3706 and 5.4500 (the case's 5.3797, 5.4513). Target: the pressure part up by at least "
+    "0.58 % (half the static check's 1.16 %). Predicted before the runs: up by 0.8-1.6 %; "
+    "missed. The boundary particles' front-back pressure difference did rise (0.1009 to 0.1070 "
+    "at D/10, 0.1077 to 0.1083 at D/20; the reference's 0.1175), so the wall pressures moved as "
+    "the static check says, but the force did not. Suspected cause: in a steady run the body's "
+    "force is set by the flow's momentum balance, and the fluid next to a wall that pushes "
+    "harder draws back (a wider gap, smaller kernel gradients) until the force is what the "
+    "flow puts there; a static check holds the fluid still, so it measures the operator, not "
+    "the drag. So the wall particles' volume is not where the runs' pressure deficit comes "
+    "from.")
+
+
 @pytest.mark.validate
-@pytest.mark.parametrize("per_d", [10, 20])
+@pytest.mark.parametrize("per_d", [
+    pytest.param(per_d, marks=pytest.mark.xfail(strict=True, reason=DFG_CONSTANT_VOLUME_MEASURED))
+    for per_d in (10, 20)])
 def test_dfg_constant_wall_volume_raises_the_pressure_part(per_d):
     """With the boundary particles' volume kept at dp² the pressure part of cD rises by at
     least half the static check's 1.16 % over the case's run at the same D/dp, and cD stays
@@ -430,12 +452,17 @@ def test_dfg_d40_viscous_part_within_3_percent_of_the_fem_reference():
     "6-8 s frames, against the reference's on the wall): shifted to the reference's mean level, "
     "the front stagnation pressure is low by 14.8, 7.5 and 4.6 % of the reference's 132 Pa at "
     "D/10, D/20 and D/40, and the front-back difference, which needs no shift, is 0.1009, "
-    "0.1077 and 0.1115 m^2/s^2 against 0.1175. Suspected cause: "
-    "Adami's wall pressure is the Shepard mean of the fluid pressures within the kernel, so it "
-    "is the pressure at the fluid's mean distance from the wall (1-2 dp out), with a term for "
-    "the wall's acceleration and gravity but none for the flow's own pressure gradient; at the "
-    "front stagnation point the pressure falls away from the wall, so the wall value is low. "
-    "That part shrinks with dp; what does not shrink as fast is not yet located."))
+    "0.1077 and 0.1115 m^2/s^2 against 0.1175. Not the wall particles' volume: with "
+    "walls.constant_volume the pressure part moves by -0.33 % and -0.09 % at D/10 and D/20 "
+    "(DFG_CONSTANT_VOLUME_MEASURED), though the static check on the exact pressure puts 1.2 % "
+    "there. Nor chiefly the wall operator: on the exact pressure with fitted rings and no "
+    "compressibility its error shrinks, -3.88, -1.81, -1.19 % at D/20-D/80 "
+    "(tests/test_flow_reference.py), and a steady run's fluid rearranges until the body "
+    "carries what the flow's momentum balance puts there. Suspected cause: the flow's own "
+    "pressure near the front stagnation point, which the boundary particles follow (their "
+    "front-back difference is 5 % low at D/40), from what the scheme does to the flow there "
+    "(its dissipation, the shifting, which raises the pressure part by 0.437 and 0.232 at D/10 "
+    "and D/20, DFG_NO_SHIFTING_MEASURED); not yet located."))
 def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
     """The finest run's pressure part against the reference, at the issue's 3 % for cD."""
     reference = dfg_reference_parts()["pressure"]
