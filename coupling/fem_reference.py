@@ -50,6 +50,7 @@ def dfg_reference(out_dir: str | Path = DEFAULT_OUT,
             forces = solve_dfg_channel(msh, pressure_probes=wall if finest else None)
             row = forces.as_dict()
             probes = row.pop("probe_pressure")
+            row.pop("probe_velocity")
             if finest:
                 wall_pressure = list(probes)
             rows.append({"body_size_m": body_size, "far_size_m": far_size,

@@ -274,7 +274,8 @@ class FlowMonitor(Monitor):
             write_surface_frame(self.out_dir / f"body_surface_{name}.h5", sim.time,
                                 sim.step_count, p.position[rows], surface["normal"],
                                 surface["area"], sim.gauge_pressure()[rows], force,
-                                0.5 * sim.scheme.dp)
+                                0.5 * sim.scheme.dp,
+                                background_force=self.forces.background_force(i))
         super().snapshot(sim)
         self._check_leaks(sim)
 
@@ -313,6 +314,10 @@ class FlowMonitor(Monitor):
                 stats = {"error": str(exc)}
             stats["reference_speed_m_s"] = speed
             stats["reference_area"] = area
+            background = background_drag(self.out_dir / f"body_surface_{name}.h5", window,
+                                         0.5 * cfg.fluid.rho0 * speed**2 * area)
+            if background is not None:
+                stats["cd_background"] = background
             stats["fluid_inside_max"] = self.fluid_inside_max[i]
             if body.motion == "oscillation" and data is not None and data.size > 8:
                 stats.update(oscillation_coefficients(cfg, body, data, window))
@@ -414,10 +419,13 @@ def oscillation_coefficients(cfg: CaseConfig, body, data, window) -> dict:
 
 def write_surface_frame(path: Path, t: float, step: int, particle_position: np.ndarray,
                         normal: np.ndarray, area: np.ndarray, pressure: np.ndarray,
-                        force: np.ndarray, offset: float) -> None:
+                        force: np.ndarray, offset: float,
+                        background_force: np.ndarray | None = None) -> None:
     """Append one frame of body-surface data (see the README, "Body-surface output"). Each
     frame says whether its forces are lumped (attribute ``force_lumped``): a run started
-    before format 2 and resumed after it writes a file of format 1 whose later frames are."""
+    before format 2 and resumed after it writes a file of format 1 whose later frames are.
+    ``background_force`` (the body's total, :meth:`fluid.forces.BodyForces.background_force`)
+    is stored with the frame when given."""
     with h5py.File(path, "a") as f:
         if "normal" in f and f.attrs.get("format_version") != SURFACE_FORMAT_VERSION and (
                 "mixed_from_time" not in f.attrs):
@@ -452,7 +460,24 @@ def write_surface_frame(path: Path, t: float, step: int, particle_position: np.n
         g.create_dataset("surface_position", data=particle_position + offset * normal)
         g.create_dataset("pressure", data=pressure)
         g.create_dataset("force", data=force)
+        if background_force is not None:
+            g.create_dataset("background_force", data=np.asarray(background_force, dtype=float))
         g.attrs["force_lumped"] = True
+
+
+def background_drag(path: Path, window: list[float] | None, dynamic_force: float
+                    ) -> float | None:
+    """The mean in-line background force (the ``background_force`` of the body-surface
+    frames inside ``window``, all frames without one) over ½ρU²A: the share of the drag
+    coefficient that the fluid exchanges with the body through the background pressure and
+    that ``cd_mean`` (gauge pressures) leaves out. None without such frames."""
+    if not path.exists() or dynamic_force <= 0.0:
+        return None
+    _, frames = read_surface_frames(path)
+    t0, t1 = window if window else (-math.inf, math.inf)
+    values = [f["background_force"][0] for f in frames
+              if "background_force" in f and t0 - 1e-9 <= f["time"] <= t1 + 1e-9]
+    return float(np.mean(values)) / dynamic_force if values else None
 
 
 def read_surface_frames(path: Path) -> tuple[dict, list[dict]]:

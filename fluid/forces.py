@@ -49,10 +49,36 @@ class BodyForces:
     def particle_forces(self, body_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(members, pressure force, viscous force) of one body's particles, at the state of
         the last rate evaluation; members in identity order."""
+        members = self.sim.body_members(body_id)
+        pressure, viscous = self._evaluate(members, self.sim.scheme.background_pressure)
+        return members, pressure, viscous
+
+    def background_force(self, body_id: int) -> np.ndarray:
+        """The part of the force between the fluid and one body that the background pressure
+        P_b makes, summed over the body's particles: the pressure force with full pressures
+        P minus the one with gauge pressures P − P_b (:func:`fluid.pairloop.body_forces`).
+
+        A uniform pressure exerts no net force on a closed body, but its discrete pair sum
+        does not vanish where the fluid's particles sit unevenly around the body; the fluid
+        feels full pressures in :func:`fluid.pairloop.fluid_rates`, so this part is in the
+        momentum it exchanges with the body, though not in the reported gauge force. Measured
+        on the DFG 2D-1 runs (P_b = 200 Pa, five ρŪ²): +0.17 to +0.21 in cD, and the gauge force
+        plus it agrees with the momentum balance of the flow on a box around the body."""
+        sim = self.sim
+        if sim.scheme.background_pressure == 0.0:
+            return np.zeros(sim.dim)
+        members = sim.body_members(body_id)
+        gauge, _ = self._evaluate(members, sim.scheme.background_pressure)
+        full, _ = self._evaluate(members, 0.0)
+        return (full - gauge).sum(axis=0)
+
+    def _evaluate(self, members: np.ndarray, p_background: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-particle (pressure, viscous) forces, pressures taken relative to
+        ``p_background``."""
         sim = self.sim
         p = sim.particles
         s = sim.scheme
-        members = sim.body_members(body_id)
         pressure = np.zeros((members.shape[0], sim.dim))
         viscous = np.zeros_like(pressure)
         cell_index, order, cell_start, nx, ny, nz = sim.cell_arrays()
@@ -60,10 +86,10 @@ class BodyForces:
         self._kernel(members, p.position, p.velocity, velocity_viscous, p.density, p.pressure,
                      sim.sound, p.mass, p.kind, sim.sps_tau, cell_index, order, cell_start,
                      nx, ny, nz, sim.period, s.h, sim.alpha_d, s.alpha, s.nu,
-                     s.background_pressure, pressure, viscous,
+                     p_background, pressure, viscous,
                      sim.side_normal, sim.side_offset, sim.back_pressure, sim.back_density,
                      sim.back_velocity_viscous)
-        return members, pressure, viscous
+        return pressure, viscous
 
     def load(self, body_id: int) -> BodyLoad:
         return self.load_from(body_id, *self.particle_forces(body_id))

@@ -71,6 +71,7 @@ class ChannelFlowForces:
     dofs: int
     newton_iterations: int
     probe_pressure: tuple[float, ...] = ()   # p at the ``pressure_probes`` asked for
+    probe_velocity: tuple[tuple[float, float], ...] = ()  # u there
 
     def as_dict(self) -> dict[str, float | int]:
         return asdict(self)
@@ -84,7 +85,8 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
                       comm: MPI.Comm = MPI.COMM_WORLD) -> ChannelFlowForces:
     """Steady channel flow past the cylinder on the mesh ``msh`` (named groups ``inflow``,
     ``outflow``, ``walls``, ``cylinder``); the cylinder's force coefficients, and the pressure
-    at the (n, 2) points ``pressure_probes`` if given (each must lie in the fluid mesh)."""
+    and velocity at the (n, 2) points ``pressure_probes`` if given (each must lie in the fluid
+    mesh)."""
     domain = read_domain(msh, comm)
     mesh = domain.mesh
     fdim = mesh.topology.dim - 1
@@ -161,6 +163,10 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
                                comm)
     probes = () if pressure_probes is None else tuple(
         float(value) for value in _point_values(pressure_field, pressure_probes, comm))
+    velocities = () if pressure_probes is None else tuple(zip(*(
+        (float(value) for value in _point_values(state.sub(0).sub(axis).collapse(),
+                                                 pressure_probes, comm))
+        for axis in (0, 1)), strict=True))
     return ChannelFlowForces(
         cd=volume[0], cl=volume[1],
         cd_surface=parts[("p", 0)] + parts[("v", 0)],
@@ -169,7 +175,7 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
         delta_p=float(stagnation[0] - stagnation[1]),
         cells=domain.num_cells,
         dofs=space.dofmap.index_map.size_global * space.dofmap.index_map_bs,
-        newton_iterations=int(iterations), probe_pressure=probes)
+        newton_iterations=int(iterations), probe_pressure=probes, probe_velocity=velocities)
 
 
 def _unit(axis: int) -> ufl.core.expr.Expr:

@@ -66,6 +66,8 @@ def test_fem_reference_reproduces_the_dfg_benchmark(tmp_path):
     assert r.cd_surface == pytest.approx(r.cd, rel=1e-3)
     assert r.cd_pressure + r.cd_viscous == pytest.approx(r.cd_surface, rel=1e-12)
     assert r.probe_pressure[0] - r.probe_pressure[1] == pytest.approx(r.delta_p, rel=1e-12)
+    # the stagnation points are on the no-slip wall
+    np.testing.assert_allclose(r.probe_velocity, 0.0, atol=1e-12)
     assert r.newton_iterations <= 10
 
 

@@ -246,3 +246,39 @@ def test_constant_wall_volume_config_errors(tmp_path):
     assert cfg.walls.constant_volume
     with pytest.raises(ValueError, match="constant_wall_volume needs Adami walls"):
         fitted_ring_simulation(10, walls="dbc", constant_wall_volume=True)
+
+
+def test_background_force_is_the_background_pressures_pair_sum():
+    """BodyForces.background_force: the pressure force with full pressures minus the gauge
+    one, which is P_b Σ m_f m_w (1/ρ_f² + 1/ρ_w²) ∇_f W_fw over the body's pairs (computed
+    here pair by pair). It vanishes for a body wrapped evenly in fluid and not for one whose
+    fluid sits unevenly, and is zero without a background pressure."""
+    from scipy.spatial import cKDTree
+
+    from fluid.forces import BodyForces
+    from fluid.kernels import wendland_c2_dw_dr, wendland_c2_normalisation
+
+    sim, n_f = fitted_ring_simulation(10, background_pressure=100.0)
+    sim.start()
+    even = BodyForces(sim, [(0.2, 0.2)]).background_force(0)
+    assert np.abs(even).max() < 1e-6 * 100.0 * 0.1  # of P_b D, the force on a half
+    sim, n_f = fitted_ring_simulation(10, background_pressure=100.0)
+    p = sim.particles
+    p.position[:n_f] += np.random.default_rng(3).uniform(-0.2, 0.2, (n_f, 2)) * 0.01
+    sim.start()
+    got = BodyForces(sim, [(0.2, 0.2)]).background_force(0)
+    h, body = sim.scheme.h, np.flatnonzero(p.kind != FLUID)
+    alpha = wendland_c2_normalisation(h, 2)
+    tree, expected = cKDTree(p.position[:n_f]), np.zeros(2)
+    for w in body:
+        for f in tree.query_ball_point(p.position[w], 2 * h):
+            d = p.position[f] - p.position[w]
+            r = np.linalg.norm(d)
+            expected += (p.mass[f] * p.mass[w] * 100.0
+                         * (1 / p.density[f]**2 + 1 / p.density[w]**2)
+                         * wendland_c2_dw_dr(r / h, h, alpha) * d / r)
+    assert np.abs(expected).max() > 1e-3
+    np.testing.assert_allclose(got, expected, rtol=1e-9)
+    sim, _ = fitted_ring_simulation(10)
+    sim.start()
+    np.testing.assert_array_equal(BodyForces(sim, [(0.2, 0.2)]).background_force(0), 0.0)

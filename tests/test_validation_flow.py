@@ -153,6 +153,21 @@ def test_dfg_coarse_drag(dfg_coarse):
     assert abs(body(dfg_coarse)["cd_mean"] - DFG_CD) / DFG_CD < 0.03
 
 
+# Predicted before the first run with this test, from the 8 s checkpoints of four DFG runs (the
+# background part of the force between body and fluid, P_b = 200 Pa: +0.169 and +0.185 at D/10,
+# +0.206 at D/20; with it the force agrees with the flow's momentum balance on a box around the
+# cylinder): cd_background +0.12 to +0.22 here, and cd_mean + cd_background nearer 5.58 than
+# cd_mean (5.357) is.
+def test_dfg_coarse_records_the_background_part(dfg_coarse):
+    """metrics.bodies.<body>.cd_background: the share of cD that the fluid exchanges with the
+    body through the background pressure (fluid.forces.BodyForces.background_force), which
+    cd_mean, taken from gauge pressures, leaves out. Added to cd_mean it gives the force that
+    the fluid's momentum feels."""
+    b = body(dfg_coarse)
+    assert 0.0 < b["cd_background"] < 0.5 * b["cd_mean"]
+    assert abs(b["cd_mean"] + b["cd_background"] - DFG_CD) < abs(b["cd_mean"] - DFG_CD)
+
+
 def test_dfg_coarse_has_no_blockage_correction(dfg_coarse):
     """The DFG channel is confined by no-slip walls by definition: nothing to correct."""
     assert "blockage_corrected" not in body(dfg_coarse)
