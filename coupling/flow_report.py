@@ -296,10 +296,15 @@ def dfg_reference_section(lines: list[str], load, rev, pct, runs: Path, images: 
         "Each SPH run's parts against it, and its boundary particles' pressure (window mean, "
         "/ρ0, shifted to the reference's mean level on the wall) against the reference's "
         "wall pressure: the front-back difference Δp = p(front) − p(rear), which needs no "
-        "shift, and the front stagnation pressure's deficit.", "",
+        "shift, and the front stagnation pressure's deficit. The last column adds to cD the "
+        "part of the force that the background pressure makes (`cd_background`, "
+        "`fluid.forces.BodyForces.background_force`): cD is taken from gauge pressures, but "
+        "the fluid feels full ones, and where its particles sit unevenly around the body the "
+        "background's discrete pair sum does not vanish; the sum is the force the fluid's "
+        "momentum exchanges with the body (runs from before it was recorded show –).", "",
         "| run | D/dp | pressure part | error | viscous part | error | Δp (reference "
-        f"{fine['delta_p']:.4f}) | front stagnation deficit | commit |",
-        "|---|---|---|---|---|---|---|---|---|"]
+        f"{fine['delta_p']:.4f}) | front stagnation deficit | cD + background part | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
     curves = []
     for run in DFG_REFERENCE_RUNS:
         s = load(run)
@@ -314,11 +319,21 @@ def dfg_reference_section(lines: list[str], load, rev, pct, runs: Path, images: 
             f"{pct((pressure - fine['cd_pressure']) / fine['cd_pressure'])} | "
             f"{_num(viscous, '.4f')} | {pct((viscous - fine['cd_viscous']) / fine['cd_viscous'])}"
             f" | {_num(wall and wall['delta_p_sph'], '.4f')} | "
-            f"{pct(wall and wall['front_deficit_rel'])} | {rev(s)} |")
+            f"{pct(wall and wall['front_deficit_rel'])} | {_with_background(s, fine['cd'], pct)}"
+            f" | {rev(s)} |")
     lines.append("")
     if curves:
         plot_dfg_wall_pressure(curves, reference, images)
         lines += ["![DFG wall pressure](img/dfg_wall_pressure.png)", ""]
+
+
+def _with_background(summary: dict, reference_cd: float, pct) -> str:
+    """'cD + cd_background (error against the reference)', or '–' for a run without it."""
+    b = summary["metrics"]["bodies"]["cylinder"]
+    if "cd_background" not in b:
+        return "–"
+    total = b["cd_mean"] + b["cd_background"]
+    return f"{total:.4f} ({pct((total - reference_cd) / reference_cd)})"
 
 
 def plot_dfg_wall_pressure(curves: list[tuple[str, float, dict]], reference: dict,
