@@ -224,7 +224,8 @@ DFG_FEM_REFERENCE = "dfg-2d-1-fem"
 #: the DFG runs whose parts and wall pressure are set against the reference, coarse to fine
 DFG_REFERENCE_RUNS = (DFG_RESOLUTION[10], DFG_RESOLUTION[20], DFG_RESOLUTION[40],
                       *(f"{DFG_RESOLUTION[per_d]}-{variant}"
-                        for variant in ("linear", "constant-volume") for per_d in (10, 20)))
+                        for variant in ("rerun", "linear", "constant-volume")
+                        for per_d in (10, 20)))
 
 
 def dfg_wall_pressure(summary: dict, run_dir: Path, reference: dict) -> dict | None:
