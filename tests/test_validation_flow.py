@@ -481,8 +481,16 @@ def test_dfg_d40_viscous_part_within_3_percent_of_the_fem_reference():
     "still it puts 1.2 % there. On the exact pressure held still the operator's error is -4.96, "
     "-2.95, -2.35 % at D/20-D/80 on fitted rings (tests/test_flow_reference.py) and -13.1, "
     "-7.3, -6.9 % at D/10-D/40 on the case's lattice (a one-off evaluation, script not kept): "
-    "the runs lie between. Next: a wall pressure extrapolated with the flow's normal gradient "
-    "(a first-order ghost value) and its DFG runs."))
+    "the runs lie between. Found after all of that, in the case's runs repeated with "
+    "cd_background (docs/runs/dfg-2d-1-rerun and -d-over-dp-10-rerun, clean 2d55b8a): the "
+    "gauge pressure force leaves out what the background pressure (P_b = 200 Pa) makes where "
+    "the fluid's particles sit unevenly around the body, +0.2105 at D/20 and +0.2229 at D/10 "
+    "in cD, and the fluid feels it; with it the pressure part is 3.6377 at D/20 (+0.2 % "
+    "against the reference) and 3.5294 at D/10 (-2.8 %), and cD 5.666 at D/20 equals the "
+    "flow's own momentum balance on a box 1.6 D wide around the cylinder (5.667, from the "
+    "fluid's velocity and pressure in the 8 s state; a one-off script, not kept). So most of "
+    "this deficit is the background part that cd_mean leaves out, not a wall error; whether "
+    "cd_mean should include it is the open decision."))
 def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
     """The finest run's pressure part against the reference, at the issue's 3 % for cD."""
     reference = dfg_reference_parts()["pressure"]
