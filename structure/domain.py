@@ -1,6 +1,7 @@
 """Mesh loading by named physical group, and ordered facet sets for surface loads.
 
-This module and :mod:`structure.model` are the only ones that touch dolfinx (0.5.2 API).
+This module, :mod:`structure.model` and :mod:`structure.flow_reference` are the only ones that
+touch dolfinx (0.5.2 API).
 
 A :class:`Domain` is a distributed dolfinx mesh with its cell and facet tags and the gmsh
 physical-group *names*; boundaries are always looked up by name. A :class:`FacetSet` is one

@@ -1,6 +1,7 @@
 r"""Linear-elastic structure on a dolfinx mesh: static, dynamic and modal analyses.
 
-This module and :mod:`structure.domain` are the only ones that touch dolfinx (0.5.2 API).
+This module, :mod:`structure.domain` and :mod:`structure.flow_reference` are the only ones that
+touch dolfinx (0.5.2 API).
 
 Problem statement. Find the displacement u in V (P1 or P2 Lagrange, vector valued) with
 u = 0 on the fixed groups (the ``base``) such that for all test functions w
