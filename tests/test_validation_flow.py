@@ -488,7 +488,8 @@ def test_dfg_d40_viscous_part_within_3_percent_of_the_fem_reference():
     "in cD, and the fluid feels it; with it the pressure part is 3.6377 at D/20 (+0.2 % "
     "against the reference) and 3.5294 at D/10 (-2.8 %), and cD 5.666 at D/20 equals the "
     "flow's own momentum balance on a box 1.6 D wide around the cylinder (5.667, from the "
-    "fluid's velocity and pressure in the 8 s state; a one-off script, not kept). So most of "
+    "fluid's velocity and pressure in the 8 s state: python -m coupling.momentum_balance "
+    "docs/runs/dfg-2d-1-rerun, on its checkpoint). So most of "
     "this deficit is the background part that cd_mean leaves out, not a wall error; whether "
     "cd_mean should include it is the open decision."))
 def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
