@@ -16,9 +16,14 @@ pressure Shepard-interpolated (Wendland C2 at the run's h) at points along each 
 normal derivative from points dp/2 either side. The result is in force coefficients, F over
 ½ρU²A with the first body's reference speed and area.
 
-Measured on the DFG 2D-1 case at D/20 (docs/runs/dfg-2d-1-rerun, its 8 s state, a box
-0.2 ± 0.08 m): 5.667, where the run's cd_mean plus cd_background is 5.666 and cd_mean alone
-5.4555; the finite-element field's own box gives 5.580 against its 5.5795.
+Measured on the DFG 2D-1 case at D/20 (docs/runs/dfg-2d-1-rerun, its 8 s state, boxes about
+the cylinder's centre of half-width 0.08, 0.10, 0.12 and 0.15 m): 5.667, 5.654, 5.535 and
+5.546, where the run's cd_mean is 5.4555 and cd_mean plus cd_background 5.666; the
+finite-element field's box of 0.08 m gives 5.580 against its 5.5795. One state's box fluxes
+scatter by about ±1.2 % with the box (the particles' noise and the state's own unsteadiness),
+so the check ranks forces that differ by more than that. A box whose sides come within 2h of
+the body is refused: the interpolation there misses the body's side of the kernel (0.06 m
+gave 5.445).
 """
 
 from __future__ import annotations
@@ -89,13 +94,19 @@ def run_momentum_balance(run_dir: str | Path, half_width: float) -> dict[str, fl
     with h5py.File(run_dir / "checkpoint.h5", "r") as f:
         kind, position = f["kind"][...], f["position"][...]
         velocity, pressure = f["velocity"][...], f["pressure"][...]
-        volume = f["mass"][...] / f["density"][...]
+        mass, density = f["mass"][...], f["density"][...]
     if position.shape[1] != 2:
         raise ValueError(f"{run_dir}: the box check is 2D only, the run is {position.shape[1]}D")
+    h = fluid["h_factor"] * fluid["dp"]
+    if half_width - 0.5 * body["diameter"] < 2.0 * h:
+        raise ValueError(f"--half-width {half_width} m puts the box's sides within 2h = "
+                         f"{2 * h:g} m of the body {name!r} (diameter {body['diameter']} m); "
+                         f"use at least {0.5 * body['diameter'] + 2 * h:g} m")
     is_fluid = kind == 0
     gauge = (pressure - fluid["background_pressure"]) / fluid["rho0"]
+    volume = mass[is_fluid] / density[is_fluid]
     parts = box_momentum_flux(position[is_fluid], velocity[is_fluid], gauge[is_fluid],
-                              volume[is_fluid], fluid["h_factor"] * fluid["dp"], fluid["nu"],
+                              volume, h, fluid["nu"],
                               np.asarray(body["center"]), half_width, 0.5 * fluid["dp"])
     stats = summary["metrics"]["bodies"][name]
     dynamic = 0.5 * stats["reference_speed_m_s"] ** 2 * stats["reference_area"]

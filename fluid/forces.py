@@ -62,8 +62,10 @@ class BodyForces:
         does not vanish where the fluid's particles sit unevenly around the body; the fluid
         feels full pressures in :func:`fluid.pairloop.fluid_rates`, so this part is in the
         momentum it exchanges with the body, though not in the reported gauge force. Measured
-        on the DFG 2D-1 runs (P_b = 200 Pa, five ρŪ²): +0.17 to +0.21 in cD, and the gauge force
-        plus it agrees with the momentum balance of the flow on a box around the body."""
+        on the DFG 2D-1 runs (P_b = 200 Pa, five ρŪ²): +0.21 and +0.22 in cD at D/20 and D/10;
+        the momentum balance of the flow on boxes around the body
+        (:mod:`coupling.momentum_balance`) lies nearer the gauge force plus it than the gauge
+        force alone."""
         sim = self.sim
         if sim.scheme.background_pressure == 0.0:
             return np.zeros(sim.dim)

@@ -50,3 +50,28 @@ def test_a_box_beyond_the_fluid_is_refused():
     x = lattice(0.05)
     with pytest.raises(ValueError, match="no fluid particle within 2h"):
         flux(x, np.zeros_like(x), np.zeros(len(x)))
+
+
+def test_a_box_within_2h_of_the_body_is_refused(tmp_path):
+    """run_momentum_balance names the half-width, the 2h and the smallest box allowed."""
+    import json
+
+    import h5py
+
+    from coupling.momentum_balance import run_momentum_balance
+
+    x = lattice()
+    with h5py.File(tmp_path / "checkpoint.h5", "w") as f:
+        for name, data in {"kind": np.zeros(len(x), np.int8), "position": x,
+                           "velocity": np.zeros_like(x), "pressure": np.zeros(len(x)),
+                           "mass": np.ones(len(x)), "density": np.ones(len(x))}.items():
+            f.create_dataset(name, data=data)
+    summary = {"config": {"fluid": {"background_pressure": 0.0, "rho0": 1000.0,
+                                    "h_factor": 2.0, "dp": DP, "nu": 1e-3},
+                          "bodies": {"cylinder": {"center": [0.0, 0.0], "diameter": 0.1}}},
+               "metrics": {"bodies": {"cylinder": {"cd_mean": 1.0, "reference_speed_m_s": 1.0,
+                                                   "reference_area": 0.1}}}}
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(ValueError, match=r"--half-width 0.06 m .* use at least 0.09 m"):
+        run_momentum_balance(tmp_path, 0.06)
+    assert run_momentum_balance(tmp_path, HALF)["total"] == pytest.approx(0.0, abs=1e-12)

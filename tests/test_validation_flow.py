@@ -486,10 +486,11 @@ def test_dfg_d40_viscous_part_within_3_percent_of_the_fem_reference():
     "gauge pressure force leaves out what the background pressure (P_b = 200 Pa) makes where "
     "the fluid's particles sit unevenly around the body, +0.2105 at D/20 and +0.2229 at D/10 "
     "in cD, and the fluid feels it; with it the pressure part is 3.6377 at D/20 (+0.2 % "
-    "against the reference) and 3.5294 at D/10 (-2.8 %), and cD 5.666 at D/20 equals the "
-    "flow's own momentum balance on a box 1.6 D wide around the cylinder (5.667, from the "
-    "fluid's velocity and pressure in the 8 s state: python -m coupling.momentum_balance "
-    "docs/runs/dfg-2d-1-rerun, on its checkpoint). So most of "
+    "against the reference) and 3.5294 at D/10 (-2.8 %), and cD 5.666 at D/20. The flow's own "
+    "momentum balance on boxes of half-width 0.08, 0.10, 0.12 and 0.15 m around the cylinder "
+    "(python -m coupling.momentum_balance docs/runs/dfg-2d-1-rerun, from the fluid's velocity "
+    "and pressure in its 8 s state) gives 5.667, 5.654, 5.535 and 5.546: all above cd_mean's "
+    "5.4555 and nearer the sum, within the check's own scatter of about 1.2 %. So most of "
     "this deficit is the background part that cd_mean leaves out, not a wall error; whether "
     "cd_mean should include it is the open decision."))
 def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
