@@ -275,7 +275,8 @@ class FlowMonitor(Monitor):
                                 sim.step_count, p.position[rows], surface["normal"],
                                 surface["area"], sim.gauge_pressure()[rows], force,
                                 0.5 * sim.scheme.dp,
-                                background_force=self.forces.background_force(i))
+                                background_force=self.forces.background_force(
+                                    i, pressure_force))
         super().snapshot(sim)
         self._check_leaks(sim)
 

@@ -436,6 +436,46 @@ def cylinder_section(lines: list[str], load, missing, rev, pct, runs: Path) -> N
     resolution_section(lines, load, rev, runs)
 
 
+def background_section(lines: list[str], load, runs: Path) -> None:
+    """The background part of the body force at each recorded run's last state, from the
+    runs' ``checkpoint_forces.json`` (``python -m coupling.momentum_balance RUN --write``)."""
+    from coupling.momentum_balance import CHECKPOINT_FORCES_NAME
+
+    records = sorted(path.parent.name for path in runs.glob(f"*/{CHECKPOINT_FORCES_NAME}"))
+    if not records:
+        return
+    lines += [
+        "### The background pressure's part of the body force", "",
+        "cd_mean is taken from gauge pressures P − P_b, but the fluid feels full ones, and "
+        "where its particles sit unevenly around the body the background pressure's discrete "
+        "pair sum does not vanish (`fluid.forces.BodyForces.background_force`). Runs recorded "
+        "since it was added carry its window mean, `cd_background`; for older runs it is "
+        "evaluated here at the run's last state, from its checkpoint (`python -m "
+        "coupling.momentum_balance RUN --no-box --write`), beside the gauge Cd at that state "
+        "and the window's cd_mean. One state of a shedding flow is one sample of a "
+        "fluctuating value; the DFG rows are steady.", "",
+        "| run | D/dp | P_b / ½ρU² | t (s) | Cd at t | background part at t | share | "
+        "cd_mean (window) | cd_background (window) | recorded at |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
+    for run in records:
+        s = load(run)
+        if s is None:
+            continue
+        record = json.loads((runs / run / CHECKPOINT_FORCES_NAME).read_text())
+        state = record["bodies"]["cylinder"]
+        b = s["metrics"]["bodies"]["cylinder"]
+        fluid = s["config"]["fluid"]
+        dynamic = 0.5 * fluid["rho0"] * b["reference_speed_m_s"] ** 2
+        revision = record["provenance"]["git_revision"][:7] + (
+            "+dirty" if record["provenance"]["git_dirty"] else "")
+        lines.append(
+            f"| {run} | {dp_per_d(s):.0f} | {fluid['background_pressure'] / dynamic:.2f} | "
+            f"{state['time_s']:.3f} | {state['cd']:.4f} | {state['cd_background']:+.4f} | "
+            f"{state['cd_background'] / state['cd']:+.1%} | {b['cd_mean']:.4f} | "
+            f"{_num(b.get('cd_background'), '+.4f')} | {revision} |")
+    lines.append("")
+
+
 def summary_blockage(summary: dict) -> float:
     """:func:`coupling.flow_monitors.cross_flow_blockage` of a recorded run's config
     (ValueError naming the case where the correction does not apply)."""
@@ -864,6 +904,7 @@ def flow_sections(lines: list[str], load, missing, rev, pct, runs: Path, images:
     dfg_section(lines, load, missing, rev, pct, runs)
     dfg_reference_section(lines, load, rev, pct, runs, images)
     cylinder_section(lines, load, missing, rev, pct, runs)
+    background_section(lines, load, runs)
     speed_accuracy_section(lines, load, missing, rev, pct, runs)
     currents_section(lines, load, missing, rev, pct, runs, images)
     extremes_section(lines, load, missing, rev)

@@ -24,6 +24,15 @@ scatter by about ±1.2 % with the box (the particles' noise and the state's own 
 so the check ranks forces that differ by more than that. A box whose sides come within 2h of
 the body is refused: the interpolation there misses the body's side of the kernel (0.06 m
 gave 5.445).
+
+The same command also evaluates the body's force at that state the way a run does
+(:func:`checkpoint_body_forces`): the gauge force's coefficient and the background part
+(:meth:`fluid.forces.BodyForces.background_force`), with the simulation rebuilt from the run's
+recorded command line and its checkpoint. That works for unsteady runs too, where the box's
+balance misses the rate of change of the momentum inside it; ``--no-box`` skips the box.
+``--write`` records what it printed, with the code's provenance, in the run's
+``checkpoint_forces.json`` (read by :mod:`coupling.flow_report`), since the checkpoint itself
+is not kept in the repository.
 """
 
 from __future__ import annotations
@@ -36,10 +45,17 @@ import h5py
 import numpy as np
 from scipy.spatial import cKDTree
 
+from coupling.config import ConfigError, load_case
+from coupling.flow_monitors import moment_point
+from coupling.output import provenance, read_checkpoint
+from coupling.runner import CHECKPOINT_NAME, build_simulation
+from fluid.forces import BodyForces
 from fluid.kernels import wendland_c2_normalisation, wendland_c2_w
 
 #: Points along each side of the box
 POINTS_PER_SIDE = 200
+#: What ``--write`` records in the run's folder
+CHECKPOINT_FORCES_NAME = "checkpoint_forces.json"
 
 
 def shepard(points: np.ndarray, position: np.ndarray, values: np.ndarray, volume: np.ndarray,
@@ -117,14 +133,69 @@ def run_momentum_balance(run_dir: str | Path, half_width: float) -> dict[str, fl
     return out
 
 
+def checkpoint_body_forces(run_dir: str | Path) -> dict[str, dict[str, float]]:
+    """Each body's force coefficients at a run's last state (``checkpoint.h5``), as the run
+    computes them: ``cd`` and ``cl`` from the gauge force, ``cd_background`` and
+    ``cl_background`` from the part the background pressure makes
+    (:meth:`fluid.forces.BodyForces.background_force`), over ½ρU²A of the run's summary.
+
+    The simulation is rebuilt from the command line in the summary's provenance (its case
+    directory and ``--set`` overrides); a case whose configuration has since changed is
+    refused, naming the first key that differs."""
+    from coupling.cli import build_parser
+
+    run_dir = Path(run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    args = build_parser().parse_args(summary["provenance"]["argv"][1:])
+    cfg = load_case(args.case_dir, args.overrides)
+    difference = cfg.recorded_difference(summary["config"])
+    if difference:
+        raise ConfigError(f"{run_dir}: the case {args.case_dir} no longer builds the run's "
+                          f"configuration ({difference})")
+    sim = build_simulation(cfg)
+    arrays, attrs, extra = read_checkpoint(run_dir / CHECKPOINT_NAME)
+    sim.restore_state(arrays, attrs, extra)
+    sim.evaluate()
+    forces = BodyForces(sim, [moment_point(cfg, b) for _, b in cfg.bodies])
+    out = {}
+    for i, (name, _) in enumerate(cfg.bodies):
+        stats = summary["metrics"]["bodies"][name]
+        dynamic = 0.5 * cfg.fluid.rho0 * stats["reference_speed_m_s"] ** 2 * stats[
+            "reference_area"]
+        _, pressure, viscous = forces.particle_forces(i)
+        gauge = (pressure + viscous).sum(axis=0) / dynamic
+        background = forces.background_force(i, pressure) / dynamic
+        out[name] = {"time_s": sim.time, "cd": float(gauge[0]), "cl": float(gauge[1]),
+                     "cd_background": float(background[0]),
+                     "cl_background": float(background[1])}
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir")
     parser.add_argument("--half-width", type=float, default=0.08,
                         help="half the box's side, in m, about the first body's centre")
+    parser.add_argument("--no-box", action="store_true",
+                        help="only the body forces at the state, not the box's balance")
+    parser.add_argument("--write", action="store_true",
+                        help=f"record the results in RUN_DIR/{CHECKPOINT_FORCES_NAME}")
     args = parser.parse_args(argv)
-    for key, value in run_momentum_balance(args.run_dir, args.half_width).items():
-        print(f"{key:26s} {value:+.4f}")
+    record: dict = {}
+    if not args.no_box:
+        record["box"] = {"half_width_m": args.half_width,
+                         **run_momentum_balance(args.run_dir, args.half_width)}
+        for key, value in record["box"].items():
+            print(f"{key:26s} {value:+.4f}")
+    record["bodies"] = checkpoint_body_forces(args.run_dir)
+    for name, values in record["bodies"].items():
+        for key, value in values.items():
+            print(f"{name}.{key:20s} {value:+.4f}")
+    if args.write:
+        record["provenance"] = provenance(threads=1)
+        path = Path(args.run_dir) / CHECKPOINT_FORCES_NAME
+        path.write_text(json.dumps(record, indent=2) + "\n")
+        print(f"written {path}")
 
 
 if __name__ == "__main__":

@@ -53,7 +53,8 @@ class BodyForces:
         pressure, viscous = self._evaluate(members, self.sim.scheme.background_pressure)
         return members, pressure, viscous
 
-    def background_force(self, body_id: int) -> np.ndarray:
+    def background_force(self, body_id: int,
+                         gauge_pressure_force: np.ndarray | None = None) -> np.ndarray:
         """The part of the force between the fluid and one body that the background pressure
         P_b makes, summed over the body's particles: the pressure force with full pressures
         P minus the one with gauge pressures P − P_b (:func:`fluid.pairloop.body_forces`).
@@ -65,12 +66,17 @@ class BodyForces:
         on the DFG 2D-1 runs (P_b = 200 Pa, five ρŪ²): +0.21 and +0.22 in cD at D/20 and D/10;
         the momentum balance of the flow on boxes around the body
         (:mod:`coupling.momentum_balance`) lies nearer the gauge force plus it than the gauge
-        force alone."""
+        force alone.
+
+        ``gauge_pressure_force``: the body's per-particle gauge pressure forces at this state
+        (from :meth:`particle_forces`), when the caller has them, so they are not evaluated
+        twice."""
         sim = self.sim
         if sim.scheme.background_pressure == 0.0:
             return np.zeros(sim.dim)
         members = sim.body_members(body_id)
-        gauge, _ = self._evaluate(members, sim.scheme.background_pressure)
+        gauge = (self._evaluate(members, sim.scheme.background_pressure)[0]
+                 if gauge_pressure_force is None else gauge_pressure_force)
         full, _ = self._evaluate(members, 0.0)
         return (full - gauge).sum(axis=0)
 

@@ -252,7 +252,8 @@ def test_background_force_is_the_background_pressures_pair_sum():
     """BodyForces.background_force: the pressure force with full pressures minus the gauge
     one, which is P_b Σ m_f m_w (1/ρ_f² + 1/ρ_w²) ∇_f W_fw over the body's pairs (computed
     here pair by pair). It vanishes for a body wrapped evenly in fluid and not for one whose
-    fluid sits unevenly, and is zero without a background pressure."""
+    fluid sits unevenly, and is zero without a background pressure. Given the gauge forces the
+    caller has (as the body-surface snapshot does), it is the same to the bit."""
     from scipy.spatial import cKDTree
 
     from fluid.forces import BodyForces
@@ -279,6 +280,9 @@ def test_background_force_is_the_background_pressures_pair_sum():
                          * wendland_c2_dw_dr(r / h, h, alpha) * d / r)
     assert np.abs(expected).max() > 1e-3
     np.testing.assert_allclose(got, expected, rtol=1e-9)
+    forces = BodyForces(sim, [(0.2, 0.2)])
+    _, gauge, _ = forces.particle_forces(0)
+    np.testing.assert_array_equal(forces.background_force(0, gauge), got)
     sim, _ = fitted_ring_simulation(10)
     sim.start()
     np.testing.assert_array_equal(BodyForces(sim, [(0.2, 0.2)]).background_force(0), 0.0)

@@ -168,6 +168,29 @@ def test_dfg_coarse_records_the_background_part(dfg_coarse):
     assert abs(b["cd_mean"] + b["cd_background"] - DFG_CD) < abs(b["cd_mean"] - DFG_CD)
 
 
+def test_the_checkpoint_forces_are_the_runs_last_frame(dfg_coarse):
+    """coupling.momentum_balance.checkpoint_body_forces rebuilds the run from its recorded
+    command line and checkpoint and evaluates the body's force as the run does: its cd and
+    cd_background equal those of the run's last body-surface frame (the same state)."""
+    import h5py
+
+    from coupling.momentum_balance import checkpoint_body_forces
+
+    argv = dfg_coarse["provenance"]["argv"]
+    out = Path(argv[argv.index("--out") + 1])
+    got = checkpoint_body_forces(out)["cylinder"]
+    with h5py.File(out / "body_surface_cylinder.h5", "r") as f:
+        frames = f["frames"]
+        last = frames[sorted(frames)[-1]]
+        force, background = last["force"][...].sum(axis=0), last["background_force"][...]
+        assert last.attrs["time"] == pytest.approx(got["time_s"], abs=1e-12)
+    b = body(dfg_coarse)
+    q = 0.5 * 1000.0 * b["reference_speed_m_s"] ** 2 * b["reference_area"]
+    assert got["cd"] == pytest.approx(force[0] / q, rel=1e-9)
+    assert got["cd_background"] == pytest.approx(background[0] / q, rel=1e-9)
+    assert got["cd_background"] > 0.05
+
+
 def test_dfg_coarse_has_no_blockage_correction(dfg_coarse):
     """The DFG channel is confined by no-slip walls by definition: nothing to correct."""
     assert "blockage_corrected" not in body(dfg_coarse)
@@ -497,6 +520,56 @@ def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
     """The finest run's pressure part against the reference, at the issue's 3 % for cD."""
     reference = dfg_reference_parts()["pressure"]
     assert abs(dfg_parts(40, "adami")["pressure"] - reference) < 0.03 * reference
+
+
+#: The DFG case's background pressure (Pa) and the D/10 runs with it halved and doubled
+DFG_BACKGROUND_PRESSURE = 200.0
+DFG_BACKGROUND_SWEEP = (100.0, 400.0)
+
+
+def dfg_background_run(p_background: float) -> dict:
+    """The DFG case at D/10 with ``fluid.background_pressure`` set; the case's own value is
+    the D/10 run repeated with cd_background recorded (docs/runs/dfg-2d-1-d-over-dp-10-rerun)."""
+    sets = [f"fluid.dp={dfg_dp(10)}", NO_SNAPSHOTS]
+    if p_background == DFG_BACKGROUND_PRESSURE:
+        return run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[10]}-rerun", *sets)
+    return run_case("dfg-2d-1", VALIDATION_OUT / f"{DFG_RESOLUTION[10]}-pb-{p_background:g}",
+                    *sets, f"fluid.background_pressure={p_background}")
+
+
+# Predicted in the commit that adds these tests, before either run. At P_b = 200 Pa the D/10 run
+# gives cd_mean 5.3753 and cd_background +0.2229 (sum 5.598), and on the DFG D/20 state the flow's
+# box balance lies nearer the sum than cd_mean. If the background part is an error of the pair sum
+# where the particles sit unevenly, it is proportional to P_b for a given layout; if the flow's
+# drag is what its momentum balance sets, the sum stays and the gauge cd_mean takes the change
+# (the constant-volume runs showed the fluid next to the wall rearranging until the force is the
+# flow's). Predicted: cd_background 0.09-0.14 at 100 Pa and 0.36-0.50 at 400 Pa; cd_mean
+# 5.44-5.52 and 5.10-5.26; the sum within 1 % of 5.598 at both; both runs complete (at 100 Pa the
+# gauge pressure behind the cylinder, about -0.5 rho U_max^2, stays above -P_b).
+@pytest.mark.validate
+@pytest.mark.parametrize("p_background", DFG_BACKGROUND_SWEEP)
+def test_dfg_background_part_scales_with_the_background_pressure(p_background):
+    """cd_background at D/10 is within 35 % of proportional to P_b (against the case's
+    200 Pa): the part is the background pressure's pair sum over an uneven layout."""
+    base = body(dfg_background_run(DFG_BACKGROUND_PRESSURE))["cd_background"]
+    got = body(dfg_background_run(p_background))["cd_background"]
+    expected = base * p_background / DFG_BACKGROUND_PRESSURE
+    assert abs(got - expected) < 0.35 * expected, (got, expected)
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("p_background", DFG_BACKGROUND_SWEEP)
+def test_dfg_background_pressure_moves_the_gauge_drag_not_the_exchanged_force(p_background):
+    """Halving or doubling P_b at D/10 moves cd_mean + cd_background (the force the fluid
+    exchanges with the body) less than it moves cd_mean (the gauge force): the flow sets the
+    former, so it is the one to hold to the benchmark."""
+    def both(summary: dict) -> tuple[float, float]:
+        b = body(summary)
+        return b["cd_mean"], b["cd_mean"] + b["cd_background"]
+
+    gauge_base, total_base = both(dfg_background_run(DFG_BACKGROUND_PRESSURE))
+    gauge, total = both(dfg_background_run(p_background))
+    assert abs(total - total_base) < abs(gauge - gauge_base), (gauge, total)
 
 
 #: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
