@@ -572,6 +572,27 @@ def test_dfg_background_pressure_moves_the_gauge_drag_not_the_exchanged_force(p_
     assert abs(total - total_base) < abs(gauge - gauge_base), (gauge, total)
 
 
+# Predicted in the commit that adds this test, before its run, from the 100 Pa run (measured
+# after the sweep's prediction: cd_mean 5.4176, cd_background +0.1080, sum 5.5256; at 200 Pa
+# 5.3753, +0.2229, 5.598): both cd_mean and the sum move with P_b, in opposite directions, and
+# extrapolated linearly to P_b = 0 both give about 5.46. Predicted: without a background pressure
+# the run completes (Wendland C2 with Lind shifting; the finite-element reference's wall pressure
+# has its minimum, -12.5 Pa or -0.14 rho U_max^2, at 87 degrees, relative to the outflow, and where
+# the pressure is negative the tensile instability may roughen the flow without stopping the
+# run), cd_mean 5.43-5.49, so inside (cd_mean, cd_mean + cd_background) of the case's 200 Pa run;
+# cd_background exactly 0.
+@pytest.mark.validate
+def test_dfg_drag_without_background_pressure_lies_between_the_gauge_and_exchanged_ones():
+    """The DFG case at D/10 with fluid.background_pressure = 0 (no background part at all):
+    its cD lies between the case's (P_b = 200 Pa) gauge cd_mean and cd_mean + cd_background.
+    So the background pressure biases both, the gauge force low and the exchanged one high,
+    and neither is the drag of a flow without it."""
+    base = body(dfg_background_run(DFG_BACKGROUND_PRESSURE))
+    free = body(dfg_background_run(0.0))
+    assert free["cd_background"] == 0.0
+    assert base["cd_mean"] < free["cd_mean"] < base["cd_mean"] + base["cd_background"], free
+
+
 #: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
 #: (1/20 - 1/40) / (1/10 - 1/20); a second-order one shrinks to 0.25
 DFG_FIRST_ORDER_STEP_RATIO = 0.5
