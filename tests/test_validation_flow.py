@@ -525,6 +525,13 @@ def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
 #: The DFG case's background pressure (Pa) and the D/10 runs with it halved and doubled
 DFG_BACKGROUND_PRESSURE = 200.0
 DFG_BACKGROUND_SWEEP = (100.0, 400.0)
+#: What the D/10 sweep measured (clean 3814cf2 and 22ce60e; over 6-8 s), for the reasons below
+DFG_BACKGROUND_MEASURED = (
+    "Measured at D/10 (docs/runs/dfg-2d-1-d-over-dp-10-pb-0, -pb-100, -rerun and -pb-400; "
+    "over 6-8 s): at P_b = 0, 100, 200 and 400 Pa, cd_mean 5.5395, 5.4176, 5.3753 and "
+    "5.2992, cd_background 0, 0.1080, 0.2229 and 0.3864, their sum 5.5395, 5.5256, 5.5982 "
+    "and 5.6856; the pressure part 3.5054, 3.3736, 3.3065 and 3.2109 (the finite-element "
+    "reference's 3.6315) and the viscous part 2.0342, 2.0440, 2.0688 and 2.0883 (1.9479). ")
 
 
 def dfg_background_run(p_background: float) -> dict:
@@ -546,8 +553,10 @@ def dfg_background_run(p_background: float) -> dict:
 # flow's). Predicted: cd_background 0.09-0.14 at 100 Pa and 0.36-0.50 at 400 Pa; cd_mean
 # 5.44-5.52 and 5.10-5.26; the sum within 1 % of 5.598 at both; both runs complete (at 100 Pa the
 # gauge pressure behind the cylinder, about -0.5 rho U_max^2, stays above -P_b).
+# Measured (after the prediction): 0.1080 at 100 Pa (proportional: 0.1115, -3 %) and 0.3864 at
+# 400 Pa (0.4459, -13 %). 50 Pa was added after those, before its run; predicted 0.050-0.060.
 @pytest.mark.validate
-@pytest.mark.parametrize("p_background", DFG_BACKGROUND_SWEEP)
+@pytest.mark.parametrize("p_background", (50.0, *DFG_BACKGROUND_SWEEP))
 def test_dfg_background_part_scales_with_the_background_pressure(p_background):
     """cd_background at D/10 is within 35 % of proportional to P_b (against the case's
     200 Pa): the part is the background pressure's pair sum over an uneven layout."""
@@ -558,7 +567,19 @@ def test_dfg_background_part_scales_with_the_background_pressure(p_background):
 
 
 @pytest.mark.validate
-@pytest.mark.parametrize("p_background", DFG_BACKGROUND_SWEEP)
+@pytest.mark.parametrize("p_background", [
+    pytest.param(p_background, marks=pytest.mark.xfail(strict=True, reason=(
+        DFG_BACKGROUND_MEASURED + "Target: the sum moves less than cd_mean when P_b is halved "
+        "or doubled; it moves more: -0.0727 against +0.0424 at 100 Pa, +0.0874 against "
+        "-0.0761 at 400 Pa. Predicted before the runs: the sum within 1 % of 5.598, cd_mean "
+        "5.44-5.52 and 5.10-5.26; cd_mean moved about half as far as predicted and the sum "
+        "did not stay. So the flow does not hold the exchanged force fixed: the background "
+        "pressure's part adds to the drag that the flow feels (the sum rises about 0.045 per "
+        "100 Pa above 100 Pa) while the gauge force falls (about 0.04 per 100 Pa), and without "
+        "a background pressure cD is 5.5395, above both the gauge force and the sum at 100 "
+        "Pa. Neither is the drag of the flow without P_b; the background pressure biases the "
+        "gauge cD low, by 0.164 (-2.9 %) at the case's 200 Pa.")))
+    for p_background in DFG_BACKGROUND_SWEEP])
 def test_dfg_background_pressure_moves_the_gauge_drag_not_the_exchanged_force(p_background):
     """Halving or doubling P_b at D/10 moves cd_mean + cd_background (the force the fluid
     exchanges with the body) less than it moves cd_mean (the gauge force): the flow sets the
@@ -572,6 +593,11 @@ def test_dfg_background_pressure_moves_the_gauge_drag_not_the_exchanged_force(p_
     assert abs(total - total_base) < abs(gauge - gauge_base), (gauge, total)
 
 
+# Measured (22ce60e, 173 s, after the prediction): cd_mean 5.5395 (-0.73 % against 5.58), above
+# the predicted 5.43-5.49, so the drag is not linear in P_b near 0; the test passes. Without the
+# background pressure the run is rougher: the mass-flux imbalance -2.8 % (-1.4 % at 200 Pa; the
+# case's target 2 %), the fluid mass -1.5 % (-0.6 %), the cL rms 0.021 (0.011) and the cL mean
+# -0.0045 (0.0071; published 0.0104-0.0110).
 # Predicted in the commit that adds this test, before its run, from the 100 Pa run (measured
 # after the sweep's prediction: cd_mean 5.4176, cd_background +0.1080, sum 5.5256; at 200 Pa
 # 5.3753, +0.2229, 5.598): both cd_mean and the sum move with P_b, in opposite directions, and
@@ -591,6 +617,22 @@ def test_dfg_drag_without_background_pressure_lies_between_the_gauge_and_exchang
     free = body(dfg_background_run(0.0))
     assert free["cd_background"] == 0.0
     assert base["cd_mean"] < free["cd_mean"] < base["cd_mean"] + base["cd_background"], free
+
+
+# Predicted in the commit that adds this test, before its run. At D/10 dropping the background
+# pressure raised cD by 0.164 (5.3753 to 5.5395) and the pressure part by 0.199; at D/20 the case's
+# repeat gives cD 5.4555 with cd_background 0.2105, about D/10's 0.2229, so a similar rise:
+# predicted cD 5.56-5.64 at D/20 without it (within 1.1 % of 5.58, nearer than 5.4555), the pressure
+# part 3.54-3.66 (the reference's 3.6315; the case's 3.42 is -5.7 %), the viscous part 2.00-2.04,
+# the mass-flux imbalance 1.5-3.5 % (2.8 % at D/10), the run completing.
+@pytest.mark.validate
+def test_dfg_d20_without_background_pressure_is_nearer_the_benchmark():
+    """The DFG case at its own D/20 without a background pressure: cD nearer 5.58 than the
+    case's (P_b = 200 Pa, the repeat with cd_background: docs/runs/dfg-2d-1-rerun)."""
+    base = body(run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1-rerun", NO_SNAPSHOTS))
+    free = body(run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1-pb-0", NO_SNAPSHOTS,
+                         "fluid.background_pressure=0.0"))
+    assert abs(free["cd_mean"] - DFG_CD) < abs(base["cd_mean"] - DFG_CD), free["cd_mean"]
 
 
 #: How much a first-order error shrinks from the D/10-D/20 step to the D/20-D/40 step:
