@@ -328,6 +328,44 @@ def dfg_reference_section(lines: list[str], load, rev, pct, runs: Path, images: 
         lines += ["![DFG wall pressure](img/dfg_wall_pressure.png)", ""]
 
 
+#: The DFG case at D/10 and D/20 with other background pressures (``-pb-<Pa>``), beside the
+#: repeats of the case's 200 Pa that record cd_background
+DFG_BACKGROUND_RUNS = tuple(
+    f"{DFG_RESOLUTION[per_d]}-{variant}" for per_d in (10, 20)
+    for variant in ("pb-0", "pb-50", "pb-100", "rerun", "pb-400"))
+
+
+def dfg_background_section(lines: list[str], load, rev, pct, runs: Path) -> None:
+    """cD, its background part and its split against the background pressure P_b."""
+    rows = [(run, s) for run in DFG_BACKGROUND_RUNS if (s := load(run)) is not None]
+    if not rows:
+        return
+    lines += [
+        "### The background pressure's bias", "",
+        "The case at D/10 and D/20 with its background pressure (200 Pa, 10 × ½ρŪ²) changed "
+        "(`--set fluid.background_pressure=P`). cd_background grows with P_b, and the gauge "
+        "cD falls while the exchanged force (cD + background part) rises: the background "
+        "pressure biases both, and the drag without it is neither. Errors against 5.58; the "
+        "pressure and viscous parts against the finite-element reference above; the "
+        "open-boundary mass-flux imbalance (target 2 %) shows the price of a low P_b.", "",
+        "| run | D/dp | P_b (Pa) | cD | error | cd_background | cD + background | error | "
+        "pressure part | viscous part | mass-flux imbalance | wall time | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for run, s in rows:
+        b = s["metrics"]["bodies"]["cylinder"]
+        pressure, viscous = drag_parts(s, runs / run)
+        background = b.get("cd_background")
+        total = b["cd_mean"] + background if background is not None else None
+        lines.append(
+            f"| {run} | {dp_per_d(s):.0f} | {s['config']['fluid']['background_pressure']:g} | "
+            f"{b['cd_mean']:.4f} | {pct((b['cd_mean'] - 5.58) / 5.58)} | "
+            f"{_num(background, '+.4f')} | {_num(total, '.4f')} | "
+            f"{pct(total and (total - 5.58) / 5.58)} | {_num(pressure, '.4f')} | "
+            f"{_num(viscous, '.4f')} | {pct(s['metrics']['mass_flux']['imbalance_rel'])} | "
+            f"{wall_time(s)} | {rev(s)} |")
+    lines.append("")
+
+
 def _with_background(summary: dict, reference_cd: float, pct) -> str:
     """'cD + cd_background (error against the reference)', or '–' for a run without it."""
     b = summary["metrics"]["bodies"]["cylinder"]
@@ -903,6 +941,7 @@ def flow_sections(lines: list[str], load, missing, rev, pct, runs: Path, images:
     poiseuille_section(lines, load, missing, rev, pct)
     dfg_section(lines, load, missing, rev, pct, runs)
     dfg_reference_section(lines, load, rev, pct, runs, images)
+    dfg_background_section(lines, load, rev, pct, runs)
     cylinder_section(lines, load, missing, rev, pct, runs)
     background_section(lines, load, runs)
     speed_accuracy_section(lines, load, missing, rev, pct, runs)

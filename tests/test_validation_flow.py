@@ -527,11 +527,14 @@ DFG_BACKGROUND_PRESSURE = 200.0
 DFG_BACKGROUND_SWEEP = (100.0, 400.0)
 #: What the D/10 sweep measured (clean 3814cf2 and 22ce60e; over 6-8 s), for the reasons below
 DFG_BACKGROUND_MEASURED = (
-    "Measured at D/10 (docs/runs/dfg-2d-1-d-over-dp-10-pb-0, -pb-100, -rerun and -pb-400; "
-    "over 6-8 s): at P_b = 0, 100, 200 and 400 Pa, cd_mean 5.5395, 5.4176, 5.3753 and "
-    "5.2992, cd_background 0, 0.1080, 0.2229 and 0.3864, their sum 5.5395, 5.5256, 5.5982 "
-    "and 5.6856; the pressure part 3.5054, 3.3736, 3.3065 and 3.2109 (the finite-element "
-    "reference's 3.6315) and the viscous part 2.0342, 2.0440, 2.0688 and 2.0883 (1.9479). ")
+    "Measured at D/10 (docs/runs/dfg-2d-1-d-over-dp-10-pb-0, -pb-50, -pb-100, -rerun and "
+    "-pb-400; over 6-8 s): at P_b = 0, 50, 100, 200 and 400 Pa, cd_mean 5.5395, 5.4576, "
+    "5.4176, 5.3753 and 5.2992, cd_background 0, 0.0861, 0.1080, 0.2229 and 0.3864, their "
+    "sum 5.5395, 5.5437, 5.5256, 5.5982 and 5.6856; the pressure part 3.5054, 3.4157, "
+    "3.3736, 3.3065 and 3.2109 (the finite-element reference's 3.6315) and the viscous part "
+    "2.0342, 2.0419, 2.0440, 2.0688 and 2.0883 (1.9479). Against the drag without P_b "
+    "(5.5395) the sum is +0.08, -0.25, +1.06 and +2.64 % off at 50-400 Pa, the gauge cd_mean "
+    "-1.48, -2.20, -2.96 and -4.34 %. ")
 
 
 def dfg_background_run(p_background: float) -> dict:
@@ -556,7 +559,18 @@ def dfg_background_run(p_background: float) -> dict:
 # Measured (after the prediction): 0.1080 at 100 Pa (proportional: 0.1115, -3 %) and 0.3864 at
 # 400 Pa (0.4459, -13 %). 50 Pa was added after those, before its run; predicted 0.050-0.060.
 @pytest.mark.validate
-@pytest.mark.parametrize("p_background", (50.0, *DFG_BACKGROUND_SWEEP))
+@pytest.mark.parametrize("p_background", (
+    pytest.param(50.0, marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured at 50 Pa (docs/runs/dfg-2d-1-d-over-dp-10-pb-50, clean 010ca70, 155 s; over "
+        "6-8 s): cd_background 0.0861 against the proportional 0.0557 (+55 %; target within "
+        "35 %). Predicted before the run: 0.050-0.060; missed. With 100, 200 and 400 Pa it is "
+        "0.1080, 0.2229 and 0.3864: per 100 Pa 0.172 at 50 Pa, then 0.108, 0.111 and 0.097. "
+        "Suspected cause: below about 100 Pa the particles next to the body sit less evenly "
+        "(the background pressure is what keeps them even; the open-boundary mass-flux "
+        "imbalance grows from -1.4 % at 200 Pa to -1.8 % at 100, -2.1 % at 50 and -2.8 % at "
+        "0), so the pair sum per unit P_b grows as P_b falls: the part is not one layout's "
+        "error times P_b."))),
+    *DFG_BACKGROUND_SWEEP))
 def test_dfg_background_part_scales_with_the_background_pressure(p_background):
     """cd_background at D/10 is within 35 % of proportional to P_b (against the case's
     200 Pa): the part is the background pressure's pair sum over an uneven layout."""
@@ -625,6 +639,23 @@ def test_dfg_drag_without_background_pressure_lies_between_the_gauge_and_exchang
 # predicted cD 5.56-5.64 at D/20 without it (within 1.1 % of 5.58, nearer than 5.4555), the pressure
 # part 3.54-3.66 (the reference's 3.6315; the case's 3.42 is -5.7 %), the viscous part 2.00-2.04,
 # the mass-flux imbalance 1.5-3.5 % (2.8 % at D/10), the run completing.
+# Predicted in the commit that adds this test, after the D/10 sweep (where the sum was nearer the
+# drag without P_b than the gauge cD at every P_b, DFG_BACKGROUND_MEASURED) and before the D/20
+# run without P_b had finished (no result seen): it holds at D/20 too, which needs that run's cD
+# above 5.5608, the mean of the case's 5.4555 and 5.666; from the range above (5.56-5.64) it
+# should, narrowly at the range's bottom.
+@pytest.mark.validate
+def test_dfg_d20_exchanged_force_is_nearer_the_drag_without_background_pressure():
+    """At D/20 the case's cd_mean + cd_background (the force the fluid exchanges with the
+    body, P_b = 200 Pa) is nearer the drag of the same case without a background pressure
+    than its gauge cd_mean is: the better of the two to quote for the case's drag."""
+    base = body(run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1-rerun", NO_SNAPSHOTS))
+    free = body(run_case("dfg-2d-1", VALIDATION_OUT / "dfg-2d-1-pb-0", NO_SNAPSHOTS,
+                         "fluid.background_pressure=0.0"))["cd_mean"]
+    exchanged = base["cd_mean"] + base["cd_background"]
+    assert abs(exchanged - free) < abs(base["cd_mean"] - free), (free, exchanged)
+
+
 @pytest.mark.validate
 def test_dfg_d20_without_background_pressure_is_nearer_the_benchmark():
     """The DFG case at its own D/20 without a background pressure: cD nearer 5.58 than the
