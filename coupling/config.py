@@ -85,7 +85,9 @@ class FluidSection:
     gamma: float = option(7.0, "Tait exponent γ.", minimum=1.0)
     background_pressure: float = option(
         0.0, "Uniform pressure added to the EOS, keeping a wake's pressure positive (no "
-        "tensile voids); outputs report the pressure less it.", unit="Pa", minimum=0.0,
+        "tensile voids); outputs report the pressure less it. Use the least a flow needs: it "
+        "biases the gauge drag low (dfg-2d-1: -2.7 % at D/20 with 200 Pa, README).",
+        unit="Pa", minimum=0.0,
     )
     viscosity: str = option(
         "artificial",

@@ -514,8 +514,13 @@ def test_dfg_d40_viscous_part_within_3_percent_of_the_fem_reference():
     "(python -m coupling.momentum_balance docs/runs/dfg-2d-1-rerun, from the fluid's velocity "
     "and pressure in its 8 s state) gives 5.667, 5.654, 5.535 and 5.546: all above cd_mean's "
     "5.4555 and nearer the sum, within the check's own scatter of about 1.2 %. So most of "
-    "this deficit is the background part that cd_mean leaves out, not a wall error; whether "
-    "cd_mean should include it is the open decision."))
+    "this deficit is the background part that cd_mean leaves out, not a wall error. Found "
+    "later still, by running the case without the background pressure (docs/runs/"
+    "dfg-2d-1-pb-0 and the D/10 sweep, DFG_BACKGROUND_MEASURED): the pressure part is then "
+    "3.6002 at D/20 (-0.86 %) and 3.5054 at D/10 (-3.5 %), and cD 5.6043 (+0.43 %) and "
+    "5.5395 (-0.73 %). So the background pressure itself biases the gauge pressure part "
+    "low (by 0.173 at D/20), and the exchanged force high by less (5.666 against 5.604); "
+    "the D/40 run was not repeated without it."))
 def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
     """The finest run's pressure part against the reference, at the issue's 3 % for cD."""
     reference = dfg_reference_parts()["pressure"]
@@ -633,12 +638,23 @@ def test_dfg_drag_without_background_pressure_lies_between_the_gauge_and_exchang
     assert base["cd_mean"] < free["cd_mean"] < base["cd_mean"] + base["cd_background"], free
 
 
+# Measured (docs/runs/dfg-2d-1-pb-0, at 010ca70 with only c0b8ec0's test and report edits not yet
+# committed, 1043 s, over 6-8 s; after the prediction): cD
+# 5.6043 (+0.43 % against 5.58; the case's repeat 5.4555, -2.23 %), the pressure part 3.6002
+# (-0.86 % against the reference's 3.6315; the case's 3.4272, -5.6 %), the viscous part 2.0041
+# (+2.9 %; 2.0283), the mass-flux imbalance -1.8 % (-1.1 %), the fluid mass -1.3 % (-0.6 %), the cL
+# mean 0.01044 (published 0.0104-0.0110; the case's 0.0088) and rms 0.0126 (0.0116). All inside the
+# predicted ranges; the test passes.
 # Predicted in the commit that adds this test, before its run. At D/10 dropping the background
 # pressure raised cD by 0.164 (5.3753 to 5.5395) and the pressure part by 0.199; at D/20 the case's
 # repeat gives cD 5.4555 with cd_background 0.2105, about D/10's 0.2229, so a similar rise:
 # predicted cD 5.56-5.64 at D/20 without it (within 1.1 % of 5.58, nearer than 5.4555), the pressure
 # part 3.54-3.66 (the reference's 3.6315; the case's 3.42 is -5.7 %), the viscous part 2.00-2.04,
 # the mass-flux imbalance 1.5-3.5 % (2.8 % at D/10), the run completing.
+# Measured (docs/runs/dfg-2d-1-pb-0, at 010ca70 with only c0b8ec0's test and report edits not yet
+# committed, 1043 s, after the prediction): cD without
+# P_b 5.6043; the case's exchanged force 5.6660 is 0.062 above it, its gauge cD 5.4555 0.149
+# below: the test passes.
 # Predicted in the commit that adds this test, after the D/10 sweep (where the sum was nearer the
 # drag without P_b than the gauge cD at every P_b, DFG_BACKGROUND_MEASURED) and before the D/20
 # run without P_b had finished (no result seen): it holds at D/20 too, which needs that run's cD
