@@ -593,8 +593,9 @@ def test_dfg_background_part_scales_with_the_background_pressure(p_background):
         "-0.0761 at 400 Pa. Predicted before the runs: the sum within 1 % of 5.598, cd_mean "
         "5.44-5.52 and 5.10-5.26; cd_mean moved about half as far as predicted and the sum "
         "did not stay. So the flow does not hold the exchanged force fixed: the background "
-        "pressure's part adds to the drag that the flow feels (the sum rises about 0.045 per "
-        "100 Pa above 100 Pa) while the gauge force falls (about 0.04 per 100 Pa), and without "
+        "pressure's part adds to the drag that the flow feels (the sum rises by 0.073 from 100 "
+        "to 200 Pa and by 0.087 from 200 to 400 Pa) while the gauge force falls (by 0.042 and "
+        "0.076), and without "
         "a background pressure cD is 5.5395, above both the gauge force and the sum at 100 "
         "Pa. Neither is the drag of the flow without P_b; the background pressure biases the "
         "gauge cD low, by 0.164 (-2.9 %) at the case's 200 Pa.")))
