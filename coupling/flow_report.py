@@ -343,9 +343,10 @@ def dfg_background_section(lines: list[str], load, rev, pct, runs: Path) -> None
     lines += [
         "### The background pressure's bias", "",
         "The case at D/10 and D/20 with its background pressure (200 Pa, 10 × ½ρŪ²) changed "
-        "(`--set fluid.background_pressure=P`). cd_background grows with P_b, and the gauge "
-        "cD falls while the exchanged force (cD + background part) rises: the background "
-        "pressure biases both, and the drag without it is neither. Errors against 5.58; the "
+        "(`--set fluid.background_pressure=P`). cd_background grows with P_b and the gauge cD "
+        "falls; the exchanged force (cD + background part) stays near the drag without P_b "
+        "up to 100 Pa at D/10 and rises above it beyond: the nearer of the two, but not the "
+        "drag without the background pressure either. Errors against 5.58; the "
         "pressure and viscous parts against the finite-element reference above; the "
         "open-boundary mass-flux imbalance (target 2 %) shows the price of a low P_b.", "",
         "| run | D/dp | P_b (Pa) | cD | error | cd_background | cD + background | error | "

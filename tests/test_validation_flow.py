@@ -519,7 +519,8 @@ def test_dfg_d40_viscous_part_within_3_percent_of_the_fem_reference():
     "dfg-2d-1-pb-0 and the D/10 sweep, DFG_BACKGROUND_MEASURED): the pressure part is then "
     "3.6002 at D/20 (-0.86 %) and 3.5054 at D/10 (-3.5 %), and cD 5.6043 (+0.43 %) and "
     "5.5395 (-0.73 %). So the background pressure itself biases the gauge pressure part "
-    "low (by 0.173 at D/20), and the exchanged force high by less (5.666 against 5.604); "
+    "low (by 0.173 at D/20), and the exchanged cD high by less than the gauge cD is low "
+    "(5.666 and 5.4555 against 5.604: +0.062 and -0.149); "
     "the D/40 run was not repeated without it."))
 def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
     """The finest run's pressure part against the reference, at the issue's 3 % for cD."""
@@ -530,7 +531,8 @@ def test_dfg_d40_pressure_part_within_3_percent_of_the_fem_reference():
 #: The DFG case's background pressure (Pa) and the D/10 runs with it halved and doubled
 DFG_BACKGROUND_PRESSURE = 200.0
 DFG_BACKGROUND_SWEEP = (100.0, 400.0)
-#: What the D/10 sweep measured (clean 3814cf2 and 22ce60e; over 6-8 s), for the reasons below
+#: What the D/10 sweep measured (100 and 400 Pa at clean 3814cf2, 0 Pa at 22ce60e, 50 Pa at
+#: 010ca70, the case's 200 Pa repeat at 2d55b8a+dirty; over 6-8 s), for the reasons below
 DFG_BACKGROUND_MEASURED = (
     "Measured at D/10 (docs/runs/dfg-2d-1-d-over-dp-10-pb-0, -pb-50, -pb-100, -rerun and "
     "-pb-400; over 6-8 s): at P_b = 0, 50, 100, 200 and 400 Pa, cd_mean 5.5395, 5.4576, "
@@ -589,16 +591,17 @@ def test_dfg_background_part_scales_with_the_background_pressure(p_background):
 @pytest.mark.parametrize("p_background", [
     pytest.param(p_background, marks=pytest.mark.xfail(strict=True, reason=(
         DFG_BACKGROUND_MEASURED + "Target: the sum moves less than cd_mean when P_b is halved "
-        "or doubled; it moves more: -0.0727 against +0.0424 at 100 Pa, +0.0874 against "
+        "or doubled; it moves more: -0.0726 against +0.0423 at 100 Pa, +0.0874 against "
         "-0.0761 at 400 Pa. Predicted before the runs: the sum within 1 % of 5.598, cd_mean "
-        "5.44-5.52 and 5.10-5.26; cd_mean moved about half as far as predicted and the sum "
+        "5.44-5.52 and 5.10-5.26; cd_mean moved about 40 % as far as the predicted ranges' "
+        "middles and the sum "
         "did not stay. So the flow does not hold the exchanged force fixed: the background "
         "pressure's part adds to the drag that the flow feels (the sum rises by 0.073 from 100 "
         "to 200 Pa and by 0.087 from 200 to 400 Pa) while the gauge force falls (by 0.042 and "
         "0.076), and without "
         "a background pressure cD is 5.5395, above both the gauge force and the sum at 100 "
         "Pa. Neither is the drag of the flow without P_b; the background pressure biases the "
-        "gauge cD low, by 0.164 (-2.9 %) at the case's 200 Pa.")))
+        "gauge cD low, by 0.164 (2.9 % of 5.58) at the case's 200 Pa.")))
     for p_background in DFG_BACKGROUND_SWEEP])
 def test_dfg_background_pressure_moves_the_gauge_drag_not_the_exchanged_force(p_background):
     """Halving or doubling P_b at D/10 moves cd_mean + cd_background (the force the fluid
@@ -631,8 +634,8 @@ def test_dfg_background_pressure_moves_the_gauge_drag_not_the_exchanged_force(p_
 def test_dfg_drag_without_background_pressure_lies_between_the_gauge_and_exchanged_ones():
     """The DFG case at D/10 with fluid.background_pressure = 0 (no background part at all):
     its cD lies between the case's (P_b = 200 Pa) gauge cd_mean and cd_mean + cd_background.
-    So the background pressure biases both, the gauge force low and the exchanged one high,
-    and neither is the drag of a flow without it."""
+    So the background pressure biases both, the gauge force low and, at the case's 200 Pa,
+    the exchanged one high, and neither is the drag of a flow without it."""
     base = body(dfg_background_run(DFG_BACKGROUND_PRESSURE))
     free = body(dfg_background_run(0.0))
     assert free["cd_background"] == 0.0
