@@ -42,6 +42,7 @@ import json
 from pathlib import Path
 
 import h5py
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -192,7 +193,7 @@ def main(argv: list[str] | None = None) -> None:
         for key, value in values.items():
             print(f"{name}.{key:20s} {value:+.4f}")
     if args.write:
-        record["provenance"] = provenance(threads=1)
+        record["provenance"] = provenance(threads=numba.get_num_threads())
         path = Path(args.run_dir) / CHECKPOINT_FORCES_NAME
         path.write_text(json.dumps(record, indent=2) + "\n")
         print(f"written {path}")
