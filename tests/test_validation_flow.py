@@ -906,6 +906,49 @@ def test_cylinder_re100_production():
                     RE100)
 
 
+def re100_background_run(p_background: float | None) -> dict:
+    """The Re 100 case at its D/15: repeated (None: its own 1500 Pa, with cd_background
+    recorded, which docs/runs/cylinder-re100 predates) or with fluid.background_pressure set."""
+    if p_background is None:
+        return run_case("cylinder-re100", VALIDATION_OUT / "cylinder-re100-rerun", NO_SNAPSHOTS)
+    return run_case("cylinder-re100", VALIDATION_OUT / f"cylinder-re100-pb-{p_background:g}",
+                    NO_SNAPSHOTS, f"fluid.background_pressure={p_background}")
+
+
+# Predicted in the commit that adds these tests, before either run (about 45 min each here). In the
+# DFG channel at D/10 (DFG_BACKGROUND_MEASURED) the gauge cD rose as P_b fell while the exchanged
+# force cD + cd_background stayed within 0.3 % of the drag without P_b for P_b up to 5 ½ρŪ²
+# (100 Pa); the Re 100 case's 1500 Pa is 3 ½ρU², inside that range, and halving it should move the
+# exchanged force less than the gauge Cd. At the case's last state (docs/runs/cylinder-re100-linear,
+# the linear no-slip velocity) the background part is +0.035. Predicted: the repeat's
+# cd_background +0.02 to +0.05 and its cd_mean within 0.01 of the record's 1.3633; at 750 Pa
+# cd_background +0.01 to +0.03, cd_mean 1.37-1.39 (above the band's top 1.38 with about an even
+# chance), the Cl amplitude 0.28-0.31 and St 0.168-0.171; the run completes (the record's
+# body-surface frames over 3.5-6 s reach Cp -1.14, a gauge -0.57 rho U^2, so at 750 Pa the full
+# pressure on the body stays above 0.18 rho U^2; the wake's vortex cores may go lower and lose
+# particles: the fluid mass change, -0.26 % in the record, may double).
+@pytest.mark.validate
+def test_cylinder_re100_halved_background_pressure_raises_the_gauge_cd():
+    """Halving the Re 100 case's background pressure raises its gauge mean Cd, as lowering
+    it did in the DFG channel."""
+    assert (body(re100_background_run(750.0))["cd_mean"]
+            > body(re100_background_run(None))["cd_mean"])
+
+
+@pytest.mark.validate
+def test_cylinder_re100_exchanged_cd_moves_less_than_the_gauge_cd():
+    """Halving the background pressure moves cd_mean + cd_background less than cd_mean: at
+    the case's 3 ½ρU² the exchanged force is the one that stays, as in the DFG channel below
+    5 ½ρŪ²."""
+    def both(summary: dict) -> tuple[float, float]:
+        b = body(summary)
+        return b["cd_mean"], b["cd_mean"] + b["cd_background"]
+
+    gauge_case, exchanged_case = both(re100_background_run(None))
+    gauge_half, exchanged_half = both(re100_background_run(750.0))
+    assert abs(exchanged_half - exchanged_case) < abs(gauge_half - gauge_case)
+
+
 def re100_resolution_run(per_d: int) -> dict:
     if per_d == 15:
         return run_case("cylinder-re100", VALIDATION_OUT / RE100_RESOLUTION[15], NO_SNAPSHOTS)
