@@ -544,6 +544,12 @@ DFG_BACKGROUND_MEASURED = (
     "-1.48, -2.20, -2.96 and -4.34 %. ")
 
 
+def gauge_and_exchanged_cd(summary: dict) -> tuple[float, float]:
+    """(cd_mean, cd_mean + cd_background): the gauge and the exchanged drag coefficient."""
+    b = body(summary)
+    return b["cd_mean"], b["cd_mean"] + b["cd_background"]
+
+
 def dfg_background_run(p_background: float) -> dict:
     """The DFG case at D/10 with ``fluid.background_pressure`` set; the case's own value is
     the D/10 run repeated with cd_background recorded (docs/runs/dfg-2d-1-d-over-dp-10-rerun)."""
@@ -595,7 +601,8 @@ def test_dfg_background_part_scales_with_the_background_pressure(p_background):
         "-0.0761 at 400 Pa. Predicted before the runs: the sum within 1 % of 5.598, cd_mean "
         "5.44-5.52 and 5.10-5.26; cd_mean moved about 40 % as far as the predicted ranges' "
         "middles and the sum "
-        "did not stay. So the flow does not hold the exchanged force fixed: the background "
+        "did not stay. Suspected cause: the flow does not hold the exchanged force fixed: the "
+        "background "
         "pressure's part adds to the drag that the flow feels (the sum rises by 0.073 from 100 "
         "to 200 Pa and by 0.087 from 200 to 400 Pa) while the gauge force falls (by 0.042 and "
         "0.076), and without "
@@ -607,12 +614,8 @@ def test_dfg_background_pressure_moves_the_gauge_drag_not_the_exchanged_force(p_
     """Halving or doubling P_b at D/10 moves cd_mean + cd_background (the force the fluid
     exchanges with the body) less than it moves cd_mean (the gauge force): the flow sets the
     former, so it is the one to hold to the benchmark."""
-    def both(summary: dict) -> tuple[float, float]:
-        b = body(summary)
-        return b["cd_mean"], b["cd_mean"] + b["cd_background"]
-
-    gauge_base, total_base = both(dfg_background_run(DFG_BACKGROUND_PRESSURE))
-    gauge, total = both(dfg_background_run(p_background))
+    gauge_base, total_base = gauge_and_exchanged_cd(dfg_background_run(DFG_BACKGROUND_PRESSURE))
+    gauge, total = gauge_and_exchanged_cd(dfg_background_run(p_background))
     assert abs(total - total_base) < abs(gauge - gauge_base), (gauge, total)
 
 
@@ -940,12 +943,8 @@ def test_cylinder_re100_exchanged_cd_moves_less_than_the_gauge_cd():
     """Halving the background pressure moves cd_mean + cd_background less than cd_mean: at
     the case's 3 ½ρU² the exchanged force is the one that stays, as in the DFG channel below
     5 ½ρŪ²."""
-    def both(summary: dict) -> tuple[float, float]:
-        b = body(summary)
-        return b["cd_mean"], b["cd_mean"] + b["cd_background"]
-
-    gauge_case, exchanged_case = both(re100_background_run(None))
-    gauge_half, exchanged_half = both(re100_background_run(750.0))
+    gauge_case, exchanged_case = gauge_and_exchanged_cd(re100_background_run(None))
+    gauge_half, exchanged_half = gauge_and_exchanged_cd(re100_background_run(750.0))
     assert abs(exchanged_half - exchanged_case) < abs(gauge_half - gauge_case)
 
 
