@@ -767,7 +767,7 @@ def _cylinder_row(lines: list[str], run: str, s: dict, band: dict, rev, runs: Pa
         f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {amp} | {_num(b['cl_rms'])} | "
         f"{st} | {crossing_cell(s, runs / run) if 'strouhal' in band else 'steady'} | "
         f"{b['analysis_window_s']} | "
-        f"{s['wall_time_s']:.0f} s | {rev(s)} |")
+        f"{wall_time(s)} | {rev(s)} |")
 
 
 def speed_accuracy_section(lines: list[str], load, missing, rev, pct, runs: Path) -> None:

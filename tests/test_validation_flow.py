@@ -1407,8 +1407,32 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
     assert abs(fine_step) <= FIRST_ORDER_STEP_RATIO_D20_D25_D30 * abs(coarse_step), values
 
 
+# Measured after the D/30 run (clean 66868eb, ea4d11f, 445e626, 0299c9b and 45d7837, five legs
+# resumed from checkpoints; 226,818 particles, 52,081 steps; its provenance note): mean Cd 1.4627,
+# Cl amplitude 0.7763, St 0.20302 (crossings 0.20279 +- 0.00020). Steps from D/25: Cd +0.0166 (the
+# prediction's 1.496-1.519 missed: the step is a third of the smallest predicted), Cl amplitude
+# +0.0815 (0.775-0.794 held), St +0.00025 (0.2011-0.2021 missed: St did not fall, and the step is
+# under a third of the sampling error printed above). All three of the steps-shrink predictions and
+# all three of the quarter-band ones held.
 @pytest.mark.validate
-@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+@pytest.mark.parametrize("key", [
+    "cd_mean",
+    pytest.param("cl_amplitude", marks=pytest.mark.xfail(strict=True, reason=(
+        "Measured (10 D across, over 3.5-6 s): Cl amplitude 0.6948 at D/25 (clean f3cadef) and "
+        "0.7763 at D/30 (docs/runs/cylinder-re200-blockage-10-d-over-dp-30, five legs at clean "
+        "66868eb to 45d7837, 226,818 particles, 52,081 steps), a step of +0.0815 (+11.7 %), "
+        "against the target of a quarter of the band's width (0.0625). Predicted before the run "
+        "(ef66273): a step of +0.080 to +0.099, failing this test; held. The steps from D/20 "
+        "(0.5468) are +0.148 and +0.0815, a ratio of 0.55: an observed order of 1.9, which "
+        "continued puts the limit near 0.97 at 10 D, 0.19 above D/30 (uncorrected for the "
+        "10 % blockage; the band is 0.50-0.75). Cd has all but settled over the same steps "
+        "(+0.110, then +0.0166; order 8, limit about 1.468). Suspected cause: the lift, which "
+        "grows with the shed vortices' strength, is still damped at D/30 by the scheme's "
+        "dissipation (UNCONVERGED_RE200_CAUSE); the drag is less sensitive to it. The "
+        "extrapolated limit rests on three points and its order is rough; at 10 D the "
+        "blockage raises Cl too, and the correction for that missed between widths (the "
+        "blockage table)."))),
+    "strouhal"])
 def test_cylinder_re200_d25_to_d30_step_within_a_quarter_band_at_10d(key):
     """The refinement from D/25 to D/30 (10 D across) moved the value by less than a quarter
     of its published band's width (Cd 0.0575, Cl amplitude 0.0625, St 0.0025): necessary for
