@@ -135,8 +135,17 @@ class FlowMonitor(Monitor):
         self._surface_lump = self._lumpings(sim, surfaces, check_layout=resume_time is None)
         axes = "xyz"[: cfg.dim]
         moments = ["Mz"] if cfg.dim == 2 else ["Mx", "My", "Mz"]
+        # The background pressure's part of each body's force, summed with the rest every
+        # step (it costs one more pass over the body's particles, none without P_b). A run
+        # resumed from files written before these columns existed keeps their old layout.
+        self.with_background = sim.scheme.background_pressure != 0.0 and not (
+            resume_time is not None and cfg.bodies
+            and _csv_header_lacks(out_dir / f"forces_{cfg.bodies[0][0]}.csv", "Fx_background"))
         self.force_columns = (["t"] + [f"F{a}" for a in axes] + moments
-                              + [f"F{a}_pressure" for a in axes] + ["Cd", "Cl"])
+                              + [f"F{a}_pressure" for a in axes]
+                              + ([f"F{a}_background" for a in axes] if self.with_background
+                                 else [])
+                              + ["Cd", "Cl"])
         self.series = {
             name: CsvSeries(out_dir / f"forces_{name}.csv", self.force_columns,
                             resume_time=resume_time)
@@ -164,20 +173,25 @@ class FlowMonitor(Monitor):
         self._reset_accumulators()
 
     def _reset_accumulators(self) -> None:
-        n_force = self.cfg.dim * 2 + (1 if self.cfg.dim == 2 else 3)
+        n_force = (self.cfg.dim * (3 if self.with_background else 2)
+                   + (1 if self.cfg.dim == 2 else 3))
         self._sum = np.zeros((len(self.cfg.bodies), n_force))
         self._weight = 0.0
 
     def _loads(self, on_body=None) -> np.ndarray:
-        """Per body: force, moment and pressure force; ``on_body(id, members, force)`` sees
-        the per-particle forces on the way."""
+        """Per body: force, moment, pressure force and (``with_background``) the background
+        pressure's force; ``on_body(id, members, force)`` sees the per-particle forces on the
+        way."""
         rows = []
         for i in range(len(self.cfg.bodies)):
             members, pressure, viscous = self.forces.particle_forces(i)
             load = self.forces.load_from(i, members, pressure, viscous)
             if on_body is not None:
                 on_body(i, members, pressure + viscous)
-            rows.append(np.concatenate([load.force, load.moment, load.pressure_force]))
+            parts = [load.force, load.moment, load.pressure_force]
+            if self.with_background:
+                parts.append(self.forces.background_force(i, pressure))
+            rows.append(np.concatenate(parts))
         return np.array(rows).reshape(len(self.cfg.bodies), -1)
 
     def _record(self, sim: Simulation, first: bool = False):
@@ -315,10 +329,20 @@ class FlowMonitor(Monitor):
                 stats = {"error": str(exc)}
             stats["reference_speed_m_s"] = speed
             stats["reference_area"] = area
-            background = background_drag(self.out_dir / f"body_surface_{name}.h5", window,
-                                         0.5 * cfg.fluid.rho0 * speed**2 * area)
+            dynamic_force = 0.5 * cfg.fluid.rho0 * speed**2 * area
+            background, source = None, None
+            if data is not None and "Fx_background" in (data.dtype.names or ()):
+                background = background_drag_series(
+                    data["t"], data["Fx_background"], stats.get("analysis_window_s"),
+                    dynamic_force)
+                source = "forces"
+            if background is None:
+                background = background_drag(self.out_dir / f"body_surface_{name}.h5", window,
+                                             dynamic_force)
+                source = "surface_frames"
             if background is not None:
                 stats["cd_background"] = background
+                stats["cd_background_from"] = source
             stats["fluid_inside_max"] = self.fluid_inside_max[i]
             if body.motion == "oscillation" and data is not None and data.size > 8:
                 stats.update(oscillation_coefficients(cfg, body, data, window))
@@ -466,12 +490,37 @@ def write_surface_frame(path: Path, t: float, step: int, particle_position: np.n
         g.attrs["force_lumped"] = True
 
 
+def _csv_header_lacks(path: Path, column: str) -> bool:
+    """Whether the CSV file exists and its header has no ``column``."""
+    if not path.exists():
+        return False
+    with open(path, encoding="utf-8") as f:
+        return column not in f.readline().strip().split(",")
+
+
+def background_drag_series(t: np.ndarray, fx_background: np.ndarray,
+                           window: list[float] | None, dynamic_force: float) -> float | None:
+    """The mean of the in-line background force over the rows of ``forces_<body>.csv``
+    inside ``window`` (the analysis window of ``cd_mean``, the same rows), over ½ρU²A:
+    C_D,b = mean(F_x,b) / (½ρU²A). None without rows there or without a dynamic force."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    values = np.atleast_1d(np.asarray(fx_background, dtype=float))
+    if dynamic_force <= 0.0 or t.size == 0:
+        return None
+    t0, t1 = window if window else (-math.inf, math.inf)
+    inside = (t >= t0) & (t <= t1)
+    return float(values[inside].mean()) / dynamic_force if inside.any() else None
+
+
 def background_drag(path: Path, window: list[float] | None, dynamic_force: float
                     ) -> float | None:
     """The mean in-line background force (the ``background_force`` of the body-surface
     frames inside ``window``, all frames without one) over ½ρU²A: the share of the drag
     coefficient that the fluid exchanges with the body through the background pressure and
-    that ``cd_mean`` (gauge pressures) leaves out. None without such frames."""
+    that ``cd_mean`` (gauge pressures) leaves out. None without such frames. Runs whose
+    ``forces_<body>.csv`` has ``Fx_background`` use :func:`background_drag_series`, its
+    every-step mean; a few frames at ``output.interval`` sample a shedding flow's phase (at
+    Re 200 the drag's period is near half the case's 0.5 s interval)."""
     if not path.exists() or dynamic_force <= 0.0:
         return None
     _, frames = read_surface_frames(path)

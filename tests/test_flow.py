@@ -457,6 +457,51 @@ def test_the_surface_file_forces_add_up_to_the_body_force(tmp_path):
     assert abs(outer_share - 1.0) > 0.05, outer_share  # the inner rings do carry a part
 
 
+def test_the_forces_series_carries_the_background_force_every_step(tmp_path):
+    """forces_<body>.csv has Fx_background, Fy_background (a case with a background
+    pressure): each row the step-weighted mean of BodyForces.background_force, summed every
+    step as the other columns are, and cd_background is their window mean over ½ρU²A. A run
+    resumed from a series written without these columns keeps its old layout; a case without
+    a background pressure writes none."""
+    from coupling.config import load_case
+    from coupling.flow_monitors import background_drag_series
+    from coupling.monitors import _read_csv, make_monitor
+    from coupling.runner import build_simulation
+
+    cfg = load_case(CASES / "dfg-2d-1", ["fluid.dp=0.01", "output.snapshots=false"])
+    sim = build_simulation(cfg)
+    sim.start()
+    monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
+    expected = []
+    for dt in (2e-4, 6e-4):  # two steps of the same state, weighted by their dt
+        sim.last_dt = dt
+        monitor.on_step(sim)
+        expected.append(monitor.forces.background_force(0))
+    monitor._sample(sim)
+    monitor.close()
+    data = _read_csv(tmp_path / "forces_cylinder.csv")
+    assert "Fx_background" in data.dtype.names and "Fy_background" in data.dtype.names
+    background = np.array([data["Fx_background"], data["Fy_background"]]).ravel()
+    assert abs(expected[0][0]) > 1e-4  # the lattice near the curved wall is uneven
+    np.testing.assert_allclose(background, expected[0], rtol=1e-12)
+    # An old-layout series, resumed: no background columns
+    header = "t,Fx,Fy,Mz,Fx_pressure,Fy_pressure,Cd,Cl"
+    (tmp_path / "forces_cylinder.csv").write_text(header + "\n0.0,1,2,3,4,5,6,7\n")
+    resumed = make_monitor(cfg, tmp_path, 0.0, sim, sim.body_surfaces)
+    assert not resumed.with_background and "Fx_background" not in resumed.force_columns
+    resumed.close()
+    without = load_case(CASES / "dfg-2d-1", ["fluid.dp=0.01", "output.snapshots=false",
+                                             "fluid.background_pressure=0"])
+    plain = build_simulation(without)
+    quiet = make_monitor(without, tmp_path / "none", None, plain, plain.body_surfaces)
+    assert not quiet.with_background
+    quiet.close()
+    # The window mean: rows at t = 1, 2, 3 s inside [1.5, 3] are 4 and 6 N over q = 2 N
+    assert background_drag_series(np.array([1.0, 2.0, 3.0]), np.array([2.0, 4.0, 6.0]),
+                                  [1.5, 3.0], 2.0) == pytest.approx(2.5)
+    assert background_drag_series(np.array([1.0]), np.array([2.0]), [1.5, 3.0], 2.0) is None
+
+
 def _wall_shear_torque_ratio(per_d: int, *sets: str) -> float:
     """The viscous torque that the pair loop puts on a cylinder at rest in the sheared ring
     u_theta = a (r - R) (no slip at r = R), over its exact value 2 pi R^2 mu a per unit
