@@ -515,6 +515,44 @@ def background_section(lines: list[str], load, runs: Path) -> None:
     lines.append("")
 
 
+#: The Re 100 case (D/15) repeated with cd_background recorded, and with its background
+#: pressure halved, beside its recorded run
+RE100_BACKGROUND_RUNS = ("cylinder-re100", "cylinder-re100-rerun", "cylinder-re100-pb-750")
+
+
+def re100_background_section(lines: list[str], load, rev, pct) -> None:
+    """The Re 100 case's coefficients against its background pressure P_b."""
+    rows = [(run, s) for run in RE100_BACKGROUND_RUNS[1:] if (s := load(run)) is not None]
+    if not rows:
+        return
+    band = BANDS["cylinder-re100"]
+    lines += [
+        "### Re 100 with the background pressure halved", "",
+        "The case (D/15, 20 D across) repeated at its P_b = 1500 Pa (3 ½ρU²) with cd_background "
+        "recorded, and with P_b = 750 Pa (`--set fluid.background_pressure=750`), beside its "
+        "recorded run. cd_mean is the gauge force's, cD + background the force the fluid "
+        "exchanges with the body (`cd_background_from`: `forces`, the every-step window mean; "
+        "`surface_frames`, the mean over the body-surface frames in the window). Bands: Cd "
+        f"{band['cd_mean'][0]}–{band['cd_mean'][1]}, Cl amplitude {band['cl_amplitude'][0]}–"
+        f"{band['cl_amplitude'][1]}, St {band['strouhal'][0]}–{band['strouhal'][1]}.", "",
+        "| run | P_b (Pa) | mean Cd | cd_background | from | Cd + background | Cl amplitude | "
+        "St | fluid mass change | wall time | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|"]
+    record = load(RE100_BACKGROUND_RUNS[0])
+    for run, s in ([(RE100_BACKGROUND_RUNS[0], record)] if record else []) + rows:
+        b = s["metrics"]["bodies"]["cylinder"]
+        background = b.get("cd_background")
+        total = b["cd_mean"] + background if background is not None else None
+        lines.append(
+            f"| {run} | {s['config']['fluid']['background_pressure']:g} | "
+            f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {_num(background, '+.4f')} | "
+            f"{b.get('cd_background_from', '–') if background is not None else '–'} | "
+            f"{_num(total, '.4f')} | {_band_mark(b['cl_amplitude'], band['cl_amplitude'])} | "
+            f"{_band_mark(b['strouhal'], band['strouhal'])} | "
+            f"{pct(s['metrics'].get('mass_change_rel'))} | {wall_time(s)} | {rev(s)} |")
+    lines.append("")
+
+
 def summary_blockage(summary: dict) -> float:
     """:func:`coupling.flow_monitors.cross_flow_blockage` of a recorded run's config
     (ValueError naming the case where the correction does not apply)."""
@@ -945,6 +983,7 @@ def flow_sections(lines: list[str], load, missing, rev, pct, runs: Path, images:
     dfg_background_section(lines, load, rev, pct, runs)
     cylinder_section(lines, load, missing, rev, pct, runs)
     background_section(lines, load, runs)
+    re100_background_section(lines, load, rev, pct)
     speed_accuracy_section(lines, load, missing, rev, pct, runs)
     currents_section(lines, load, missing, rev, pct, runs, images)
     extremes_section(lines, load, missing, rev)

@@ -679,6 +679,34 @@ def test_re200_resolution_section_takes_a_fourth_run():
     assert "D/30 over D/20 ratios" in four
 
 
+def test_re100_background_section_sums_the_gauge_and_background_parts():
+    """The report's Re 100 background-pressure block: nothing until a repeat exists; then the
+    recorded run's row without a background part, and each repeat's P_b, cd_background with
+    its source and the sum cd_mean + cd_background."""
+    import copy
+    from pathlib import Path
+
+    from coupling.flow_report import re100_background_section
+
+    runs_dir = Path(__file__).resolve().parents[1] / "docs" / "runs"
+    record = json.loads((runs_dir / "cylinder-re100" / "summary.json").read_text())
+    half = copy.deepcopy(record)
+    half["config"]["fluid"]["background_pressure"] = 750.0
+    half["metrics"]["bodies"]["cylinder"].update(cd_mean=1.25, cd_background=0.0125,
+                                                 cd_background_from="forces")
+
+    def section(runs: dict) -> list[str]:
+        lines: list[str] = []
+        re100_background_section(lines, runs.get, lambda s: "rev", lambda x: "pct")
+        return lines
+
+    assert section({"cylinder-re100": record}) == []
+    lines = section({"cylinder-re100": record, "cylinder-re100-pb-750": half})
+    rows = [line for line in lines if line.startswith("| cylinder-re100")]
+    assert len(rows) == 2 and "| 1500 | " in rows[0] and "| – | – | – |" in rows[0]
+    assert "| 750 | 1.250 (MISSED) | +0.0125 | forces | 1.2625 |" in rows[1]
+
+
 def test_drag_parts_split_the_mean_cd_over_the_window(tmp_path):
     """A forces CSV whose pressure force is 0.6 of Fx inside the analysis window and 0.2
     outside it: the pressure part is 0.6 of the summary's mean Cd, the viscous part the rest,
