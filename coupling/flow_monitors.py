@@ -333,7 +333,7 @@ class FlowMonitor(Monitor):
             background, source = None, None
             if data is not None and "Fx_background" in (data.dtype.names or ()):
                 background = background_drag_series(
-                    data["t"], data["Fx_background"], stats.get("analysis_window_s"),
+                    data["t"], data["Fx_background"], stats.get("analysis_window_s", window),
                     dynamic_force)
                 source = "forces"
             if background is None:

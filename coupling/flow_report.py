@@ -530,7 +530,7 @@ def re100_background_section(lines: list[str], load, rev, pct) -> None:
         "### Re 100 with the background pressure halved", "",
         "The case (D/15, 20 D across) repeated at its P_b = 1500 Pa (3 ½ρU²) with cd_background "
         "recorded, and with P_b = 750 Pa (`--set fluid.background_pressure=750`), beside its "
-        "recorded run. cd_mean is the gauge force's, cD + background the force the fluid "
+        "recorded run. cd_mean is the gauge force's, Cd + background the force the fluid "
         "exchanges with the body (`cd_background_from`: `forces`, the every-step window mean; "
         "`surface_frames`, the mean over the body-surface frames in the window). Bands: Cd "
         f"{band['cd_mean'][0]}–{band['cd_mean'][1]}, Cl amplitude {band['cl_amplitude'][0]}–"

@@ -472,8 +472,10 @@ def test_the_forces_series_carries_the_background_force_every_step(tmp_path):
     sim = build_simulation(cfg)
     sim.start()
     monitor = make_monitor(cfg, tmp_path, None, sim, sim.body_surfaces)
+    fluid = sim.particles.kind == FLUID
     expected = []
-    for dt in (2e-4, 6e-4):  # two steps of the same state, weighted by their dt
+    for dt, scale in ((2e-4, 1.0), (6e-4, 1.03)):  # two states, weighted by their dt
+        sim.particles.density[fluid] *= scale  # the pair sum's 1/(rho_i rho_j) changes
         sim.last_dt = dt
         monitor.on_step(sim)
         expected.append(monitor.forces.background_force(0))
@@ -483,13 +485,20 @@ def test_the_forces_series_carries_the_background_force_every_step(tmp_path):
     assert "Fx_background" in data.dtype.names and "Fy_background" in data.dtype.names
     background = np.array([data["Fx_background"], data["Fy_background"]]).ravel()
     assert abs(expected[0][0]) > 1e-4  # the lattice near the curved wall is uneven
-    np.testing.assert_allclose(background, expected[0], rtol=1e-12)
-    # An old-layout series, resumed: no background columns
+    assert abs(expected[1][0] - expected[0][0]) > 1e-3 * abs(expected[0][0])
+    np.testing.assert_allclose(background, (2e-4 * expected[0] + 6e-4 * expected[1]) / 8e-4,
+                               rtol=1e-12)
+    # An old-layout series, resumed: no background columns, and its rows keep their length
     header = "t,Fx,Fy,Mz,Fx_pressure,Fy_pressure,Cd,Cl"
     (tmp_path / "forces_cylinder.csv").write_text(header + "\n0.0,1,2,3,4,5,6,7\n")
     resumed = make_monitor(cfg, tmp_path, 0.0, sim, sim.body_surfaces)
     assert not resumed.with_background and "Fx_background" not in resumed.force_columns
+    sim.last_dt = 1e-4
+    resumed.on_step(sim)
+    resumed._sample(sim)
     resumed.close()
+    rows = (tmp_path / "forces_cylinder.csv").read_text().split()
+    assert rows[0] == header and len(rows) == 3 and len(rows[2].split(",")) == 8
     without = load_case(CASES / "dfg-2d-1", ["fluid.dp=0.01", "output.snapshots=false",
                                              "fluid.background_pressure=0"])
     plain = build_simulation(without)

@@ -1412,7 +1412,8 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
 # Cl amplitude 0.7763, St 0.20302 (crossings 0.20279 +- 0.00020). Steps from D/25: Cd +0.0166 (the
 # prediction's 1.496-1.519 missed: the step is a third of the smallest predicted), Cl amplitude
 # +0.0815 (0.775-0.794 held), St +0.00025 (0.2011-0.2021 missed: St did not fall, and the step is
-# under a third of the sampling error printed above). All three of the steps-shrink predictions and
+# about 0.4 of the D/25-D/30 difference's standard error, 0.0007 from the crossings' errors 0.0006
+# and 0.0002). All three of the steps-shrink predictions and
 # all three of the quarter-band ones held.
 @pytest.mark.validate
 @pytest.mark.parametrize("key", [
