@@ -549,7 +549,8 @@ def re100_background_section(lines: list[str], load, rev, pct) -> None:
             f"{b.get('cd_background_from', '–') if background is not None else '–'} | "
             f"{_num(total, '.4f')} | {_band_mark(b['cl_amplitude'], band['cl_amplitude'])} | "
             f"{_band_mark(b['strouhal'], band['strouhal'])} | "
-            f"{pct(s['metrics'].get('mass_change_rel'))} | {wall_time(s)} | {rev(s)} |")
+            f"{_num(s['metrics'].get('mass_change_rel'), '+.2%')} | {wall_time(s)} | "
+            f"{rev(s)} |")
     lines.append("")
 
 
