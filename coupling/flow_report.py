@@ -355,8 +355,7 @@ def dfg_background_section(lines: list[str], load, rev, pct, runs: Path) -> None
     for run, s in rows:
         b = s["metrics"]["bodies"]["cylinder"]
         pressure, viscous = drag_parts(s, runs / run)
-        background = b.get("cd_background")
-        total = b["cd_mean"] + background if background is not None else None
+        background, total = background_and_total(b)
         lines.append(
             f"| {run} | {dp_per_d(s):.0f} | {s['config']['fluid']['background_pressure']:g} | "
             f"{b['cd_mean']:.4f} | {pct((b['cd_mean'] - 5.58) / 5.58)} | "
@@ -367,12 +366,18 @@ def dfg_background_section(lines: list[str], load, rev, pct, runs: Path) -> None
     lines.append("")
 
 
+def background_and_total(body: dict) -> tuple[float | None, float | None]:
+    """(cd_background, cd_mean + cd_background) of a body's metrics; (None, None) without
+    a recorded background part."""
+    background = body.get("cd_background")
+    return background, (body["cd_mean"] + background if background is not None else None)
+
+
 def _with_background(summary: dict, reference_cd: float, pct) -> str:
     """'cD + cd_background (error against the reference)', or '–' for a run without it."""
-    b = summary["metrics"]["bodies"]["cylinder"]
-    if "cd_background" not in b:
+    _, total = background_and_total(summary["metrics"]["bodies"]["cylinder"])
+    if total is None:
         return "–"
-    total = b["cd_mean"] + b["cd_background"]
     return f"{total:.4f} ({pct((total - reference_cd) / reference_cd)})"
 
 
@@ -541,8 +546,7 @@ def re100_background_section(lines: list[str], load, rev, pct) -> None:
     record = load(RE100_BACKGROUND_RUNS[0])
     for run, s in ([(RE100_BACKGROUND_RUNS[0], record)] if record else []) + rows:
         b = s["metrics"]["bodies"]["cylinder"]
-        background = b.get("cd_background")
-        total = b["cd_mean"] + background if background is not None else None
+        background, total = background_and_total(b)
         lines.append(
             f"| {run} | {s['config']['fluid']['background_pressure']:g} | "
             f"{_band_mark(b['cd_mean'], band['cd_mean'])} | {_num(background, '+.4f')} | "
