@@ -1429,7 +1429,9 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
         "10 % blockage; the band is 0.50-0.75). Cd has all but settled over the same steps "
         "(+0.110, then +0.0166; order 8, limit about 1.468). Suspected cause: the lift, which "
         "grows with the shed vortices' strength, is still damped at D/30 by the scheme's "
-        "dissipation (UNCONVERGED_RE200_CAUSE); the drag is less sensitive to it. The "
+        "dissipation, as at D/20 and D/25 (the kernel's support is still 0.13 D at D/30, "
+        "and the Taylor-Green decay of tests/test_taylor_green.py shows the scheme's own "
+        "damping); the drag is less sensitive to it. The "
         "extrapolated limit rests on three points and its order is rough; at 10 D the "
         "blockage raises Cl too, and the correction for that missed between widths (the "
         "blockage table)."))),
