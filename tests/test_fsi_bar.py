@@ -312,6 +312,17 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "in 3 s means over 12-24 s), so the thin-body leak was not its cause. Next: where along "
     "the bar the load exceeds the reference's (root, faces, the tip column, which stays "
     "one-sided), and both bars at D/30."))),
+    # Set before the run (the case's scheme, from t = 0 at the commit that adds this row): the
+    # [24s] row misses by 0.6 % with a standard error of 10.6 % of the reference, so its window
+    # is too short to rank the scheme against the target. The 3 s means of that run's uy over
+    # 3-24 s (0.82, 1.10, 0.85, 0.77, 0.82, 0.46, 0.88 mm) scatter with a std of 0.19 mm, so
+    # the twelve 3 s means of 12-48 s should carry a standard error of about 0.055 mm (6.7 %).
+    # Predicted: uy 0.69-0.92 mm over 12-48 s (about 0.80, between the 12-24 s and 3-24 s
+    # means, within two such errors), a pass with about a four-in-five chance; drag and lift
+    # within 3 % of the [24s] row's 13.94 and 0.778 N/m (both pass). A run of about 93 min
+    # alone (the 12-24 s leg of [24s] took 1422 s).
+    pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
+                 id="48s"),
     pytest.param("turek-hron-fsi1-24s", ("time.end=24.0", "metrics.analysis_window=[12.0,24.0]"),
                  id="24s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured: the case's run continued to 24 s (resumed at f3877cd; 2767 s in all) and "
