@@ -139,3 +139,48 @@ def test_taylor_green_shifting_and_a_wider_kernel_cut_the_excess(measured):
     excess = {name: value - 1.0 for name, value in measured.items()}
     assert excess["cubic+lind"] < 0.75 * excess["cubic"], measured
     assert excess["wendland2+lind"] < 0.75 * excess["cubic+lind"], measured
+
+
+#: The scheme of the cylinder cases (cases/cylinder-re100, cylinder-re200)
+CYLINDER_SCHEME = dict(background_pressure=BACKGROUND, kernel="wendland_c2", h_factor=2.0,
+                       shifting="lind", density_diffusion="molteni", delta=0.1)
+#: After the initial lattice has broken up (the burst of the xfail above, t ≈ 0.01-0.04 s)
+AFTER_BURST = 0.04
+
+
+def total_and_late_effective_viscosity(per_side: int, **scheme) -> tuple[float, float]:
+    """ν_eff/ν over [0, END] and over [AFTER_BURST, END]."""
+    sim = taylor_green_simulation(per_side, **scheme)
+    k = 2.0 * math.pi / SIDE
+
+    def energy() -> float:
+        v = sim.particles.velocity
+        return 0.5 * float(np.sum(sim.particles.mass * np.sum(v * v, axis=1)))
+
+    start = energy()
+    sim.advance_to(AFTER_BURST)
+    middle, t_middle = energy(), sim.time
+    sim.advance_to(END)
+    end = energy()
+    total = -math.log(end / start) / (4.0 * k * k * sim.time) / NU
+    late = -math.log(end / middle) / (4.0 * k * k * (sim.time - t_middle)) / NU
+    return total, late
+
+
+def test_taylor_green_scheme_damping_does_not_fall_with_resolution():
+    """The cylinder cases' scheme (Wendland C2, h = 2 dp, Lind shifting, Molteni δ = 0.1, the
+    background pressure) at 20 and 30 particles per vortex (40 and 60 per side), as the Re
+    200 cylinder at D/20 and D/30: after the burst its decay is within 10 % of the physical ν
+    at both, and neither the late nor the total ν_eff/ν changes by more than 0.05 between
+    them. Measured (code of the commit that adds this test): late 1.059 and 1.043, total
+    1.230 and 1.218 (at 80 per side 1.042 and 1.213). So the scheme's damping of a vortex as
+    wide as the cylinder barely depends on dp: from D/20 to D/30 it lowers the effective Re of
+    the Re 200 wake by under 2 %, which at the slope of the published Cl amplitude bands'
+    midpoints (0.295 at Re 100, 0.625 at Re 200: 0.0033 per unit of Re) is about 0.01, against the
+    measured Cl step of +0.23 (tests/test_validation_flow.py, the D/30 run). What refinement
+    still resolves there is the flow a few particles across: the boundary layer and the shear
+    layers that leave it."""
+    coarse = total_and_late_effective_viscosity(40, **CYLINDER_SCHEME)
+    fine = total_and_late_effective_viscosity(60, **CYLINDER_SCHEME)
+    assert abs(coarse[1] - 1.0) < TARGET and abs(fine[1] - 1.0) < TARGET, (coarse, fine)
+    assert abs(coarse[0] - fine[0]) < 0.05 and abs(coarse[1] - fine[1]) < 0.05, (coarse, fine)

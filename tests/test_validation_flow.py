@@ -1030,10 +1030,13 @@ def test_cylinder_re100_linear_no_slip_in_band(key):
 
 #: Why the Re 100 case's D/15 is not converged in Cd and Cl (measured at D/20).
 RE100_UNCONVERGED_CAUSE = (
-    "Suspected cause, as at Re 200 (UNCONVERGED_RE200_CAUSE): the shed vortices are still "
-    "damped at D/15, where the kernel's support radius (h = 2 dp) is 0.27 D, 0.2 D at D/20; "
-    "the scheme's own dissipation lowers the effective Re, and the lift and drag rise as it "
-    "is refined. At D/20 Cd and the Cl amplitude lie above the bands' tops: the bands are for "
+    "Suspected cause, as at Re 200 (UNCONVERGED_RE200_CAUSE): the boundary layer and the "
+    "shear layers, of order D/sqrt(Re) = 0.1 D thick (1.5 dp at D/15, 2 dp at D/20), are "
+    "under-resolved at D/15, where the kernel's support radius (h = 2 dp) is 0.27 D, 0.2 D "
+    "at D/20, and the lift and drag rise as they are refined (the scheme's damping of a "
+    "vortex as wide as the cylinder barely changes with dp: "
+    "test_taylor_green_scheme_damping_does_not_fall_with_resolution). At D/20 Cd and the "
+    "Cl amplitude lie above the bands' tops: the bands are for "
     "an unbounded stream, and corrected for the case's 5 % blockage D/20 gives Cd 1.354 and "
     "Cl amplitude 0.343, but that correction of Cd and Cl did not hold between the Re 200 "
     "widths (docs/validation.md, Blockage), so the case's D/15 pass in Cd and Cl is not a "
@@ -1337,13 +1340,17 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d(key):
 
 #: Why the D/20 Re 200 wake is not converged in Cd and Cl (measured at 10 D across).
 UNCONVERGED_RE200_CAUSE = (
-    "Suspected cause: the shed vortices are still damped at D/20. With h = 2 dp the kernel's "
-    "support radius is 0.2 D at D/20 and 0.16 D at D/25, and the scheme's own dissipation "
-    "(a Re 100 Taylor-Green vortex 20 particles across decays at 1.23 nu, "
-    "tests/test_taylor_green.py) lowers the effective Re; the lift grows with the vortices' "
-    "strength, and the drag with it. The D/25 run also sheds earlier (the raw lift's half "
-    "peak-to-peak over 2.5-3 s is 0.61 against 0.40). So D/20 is not converged in Cd and Cl, "
-    "though inside their bands at 20 D.")
+    "Suspected cause: the flow a few particles across is under-resolved at D/20: the boundary "
+    "layer and the shear layers that leave it, whose thickness scales as D/sqrt(Re) (0.07 D: "
+    "1.4 dp at D/20, 1.8 at D/25, 2.1 at D/30), under a kernel whose support radius (h = "
+    "2 dp) is 0.2 D at D/20 and 0.16 D at D/25. First suspected, and measured since not to "
+    "be it: the scheme's damping of the shed vortices themselves. A Taylor-Green vortex as "
+    "wide as the cylinder decays, once its lattice has broken up, at 1.059 nu at 20 particles "
+    "across and 1.043 nu at 30 (tests/test_taylor_green.py::"
+    "test_taylor_green_scheme_damping_does_not_fall_with_resolution): an effective Re 1.5 % "
+    "higher at D/30, worth about 0.01 in the Cl amplitude. The D/25 run also sheds earlier "
+    "(the raw lift's half peak-to-peak over 2.5-3 s is 0.61 against 0.40). So D/20 is not "
+    "converged in Cd and Cl, though inside their bands at 20 D.")
 
 
 @pytest.mark.validate
@@ -1427,11 +1434,16 @@ def test_cylinder_re200_refinement_steps_shrink_at_10d_to_d30(key):
         "(0.5468) are +0.148 and +0.0815, a ratio of 0.55: an observed order of 1.9, which "
         "continued puts the limit near 0.97 at 10 D, 0.19 above D/30 (uncorrected for the "
         "10 % blockage; the band is 0.50-0.75). Cd has all but settled over the same steps "
-        "(+0.110, then +0.0166; order 8, limit about 1.468). Suspected cause: the lift, which "
-        "grows with the shed vortices' strength, is still damped at D/30 by the scheme's "
-        "dissipation, as at D/20 and D/25 (the kernel's support is still 0.13 D at D/30, "
-        "and the Taylor-Green decay of tests/test_taylor_green.py shows the scheme's own "
-        "damping); the drag is less sensitive to it. The "
+        "(+0.110, then +0.0166; order 8, limit about 1.468). Suspected cause: the boundary "
+        "layer and the shear layers, of order D/sqrt(Re) = 0.07 D thick, are still only "
+        "2.1 dp across at D/30 under a kernel support of 0.13 D, and the lift, set by how "
+        "the shear layers roll up, is more sensitive to them than the drag. Not the "
+        "scheme's damping of the shed vortices: a Taylor-Green vortex as wide as the "
+        "cylinder decays at 1.059 nu at 20 particles across and 1.043 nu at 30, after its "
+        "lattice breaks up (test_taylor_green_scheme_damping_does_not_fall_with_resolution), "
+        "an effective Re 1.5 % higher, worth about 0.01 of the +0.23 measured from D/20 to "
+        "D/30 (the Cl bands' midpoints, 0.295 at Re 100 and 0.625 at Re 200, give 0.0033 "
+        "per unit of Re). The "
         "extrapolated limit rests on three points and its order is rough; at 10 D the "
         "blockage raises Cl too, and the correction for that missed between widths (the "
         "blockage table)."))),
