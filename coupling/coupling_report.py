@@ -273,8 +273,8 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
 #: and the force on cylinder + bar (N/m); target: each within 10 %.
 FSI1_REFERENCE = {"ux": 2.27e-5, "uy": 8.209e-4, "drag": 14.295, "lift": 0.7638}
 FSI1_TOLERANCE = 0.10
-#: Each case's run, the two-way run continued to 24 s (window 12-24 s) and run to 48 s
-#: (window 12-48 s), the three with the bar
+#: Each case's run, the two-way run continued to 24 s (window 12-24 s), a two-way run to
+#: 48 s from t = 0 (window 12-48 s), the three with the bar
 #: two-sided (bodies.flag.two_sided: two-way, to 24 s, one-way), then the first scheme's
 #: (cubic spline, h = 1.3 dp, no shifting, 0.5 ms windows), kept for comparison.
 FSI1_RUNS = [("turek-hron-fsi1", "two-way"), ("turek-hron-fsi1-oneway", "one-way"),

@@ -7,7 +7,9 @@ physical ν decays faster; the effective viscosity is ν_eff = −ln(E(t)/E0) / 
 
 Here Re = UL/ν = 100 and L = 40 dp, so that each vortex (L/2 across) has 20 particles, as the
 cylinder of the Re 100 case at D/20 has. This is the measurement behind the weak shedding of the
-Re 100 and Re 200 cylinders (tests/test_validation_flow.py): their scheme is the first row.
+Re 100 and Re 200 cylinders with their first scheme (tests/test_validation_flow.py), the first
+row below; the cylinder cases' scheme now is CYLINDER_SCHEME, measured at the Re 200 cylinder's
+own cell Reynolds number in the last test.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ def taylor_green_velocity(position: np.ndarray) -> np.ndarray:
     return SPEED * np.stack([np.sin(k * x) * np.cos(k * y), -np.cos(k * x) * np.sin(k * y)], 1)
 
 
-def taylor_green_simulation(per_side: int = PER_SIDE, **scheme) -> Simulation:
+def taylor_green_simulation(per_side: int = PER_SIDE, nu: float = NU, **scheme) -> Simulation:
     """The vortex at t = 0 on a lattice (Verlet, the cylinder cases' integrator)."""
     dp = SIDE / per_side
     k = 2.0 * math.pi / SIDE
@@ -65,7 +67,7 @@ def taylor_green_simulation(per_side: int = PER_SIDE, **scheme) -> Simulation:
                           mass=np.full(n, RHO0 * dp * dp), kind=np.zeros(n, dtype=np.int8))
     h_factor = scheme.pop("h_factor", 1.3)
     params = SchemeParameters(dp=dp, h=h_factor * dp, rho0=RHO0, c0=C0, gamma=7.0,
-                              gravity=(0.0, 0.0), viscosity="laminar", nu=NU,
+                              gravity=(0.0, 0.0), viscosity="laminar", nu=nu,
                               periodic=(True, True), integrator="verlet", **scheme)
     return Simulation(particles, params, np.zeros(2), np.array([SIDE, SIDE]))
 
@@ -102,7 +104,7 @@ def test_taylor_green_rates_on_the_lattice(per_side, bound):
 
 @pytest.fixture(scope="module")
 def measured() -> dict[str, float]:
-    """ν_eff/ν of the cylinder cases' scheme and of two remedies for particle disorder."""
+    """ν_eff/ν of the cylinder cases' first scheme and of two remedies for particle disorder."""
     return {
         "cubic": effective_viscosity(background_pressure=BACKGROUND) / NU,
         "cubic+lind": effective_viscosity(background_pressure=BACKGROUND, shifting="lind") / NU,
@@ -113,7 +115,7 @@ def measured() -> dict[str, float]:
 
 @pytest.mark.xfail(strict=True, reason=(
     "Measured (n = 40 per side, Re 100, Verlet, pb = 1.5 ρU², code of this commit): "
-    "ν_eff/ν = {cubic} with the cylinder cases' scheme (cubic spline, h = 1.3 dp, no "
+    "ν_eff/ν = {cubic} with the cylinder cases' first scheme (cubic spline, h = 1.3 dp, no "
     "shifting), {lind} with Lind shifting, {wendland} with the Wendland C2 kernel at h = 2 dp "
     "and Lind shifting; target within 10 %. Most of the excess is lost in one burst "
     "(t ≈ 0.01-0.04 s, a strain of order 1), when the initial lattice breaks up under the "
@@ -132,7 +134,7 @@ def test_taylor_green_decays_at_the_physical_viscosity(measured, scheme):
 
 def test_taylor_green_shifting_and_a_wider_kernel_cut_the_excess(measured):
     """The remedies for particle disorder cut the excess dissipation ν_eff − ν: each by at
-    least a quarter (measured: 1.53 ν with the cylinder scheme, 0.72 ν with Lind shifting, 0.23
+    least a quarter (measured: 1.53 ν with the first scheme, 0.72 ν with Lind shifting, 0.23
     ν adding the Wendland C2 kernel at h = 2 dp, about 2.4 times the neighbours). So a
     vortical case pays for its default scheme in dissipation, and these are the switches that
     buy it back (fluid.shifting, fluid.kernel, fluid.h_factor)."""
@@ -141,16 +143,23 @@ def test_taylor_green_shifting_and_a_wider_kernel_cut_the_excess(measured):
     assert excess["wendland2+lind"] < 0.75 * excess["cubic+lind"], measured
 
 
-#: The scheme of the cylinder cases (cases/cylinder-re100, cylinder-re200)
+
+#: The scheme of the cylinder cases (cases/cylinder-re100, cylinder-re200), which the first
+#: scheme of the tests above (cubic spline, h = 1.3 dp, no shifting) was
 CYLINDER_SCHEME = dict(background_pressure=BACKGROUND, kernel="wendland_c2", h_factor=2.0,
                        shifting="lind", density_diffusion="molteni", delta=0.1)
+#: ν for a vortex Reynolds number U (L/2)/ν of 200, the Re 200 cylinder's U D/ν: with each
+#: vortex 20 or 30 particles across, the cell Reynolds number U dp/ν is also the cylinder's at
+#: D/20 and D/30 (10 and 6.7)
+RE200_VORTEX_NU = SPEED * (SIDE / 2.0) / 200.0
 #: After the initial lattice has broken up (the burst of the xfail above, t ≈ 0.01-0.04 s)
 AFTER_BURST = 0.04
 
 
-def total_and_late_effective_viscosity(per_side: int, **scheme) -> tuple[float, float]:
+def total_and_late_effective_viscosity(per_side: int, nu: float,
+                                       **scheme) -> tuple[float, float]:
     """ν_eff/ν over [0, END] and over [AFTER_BURST, END]."""
-    sim = taylor_green_simulation(per_side, **scheme)
+    sim = taylor_green_simulation(per_side, nu=nu, **scheme)
     k = 2.0 * math.pi / SIDE
 
     def energy() -> float:
@@ -162,25 +171,31 @@ def total_and_late_effective_viscosity(per_side: int, **scheme) -> tuple[float, 
     middle, t_middle = energy(), sim.time
     sim.advance_to(END)
     end = energy()
-    total = -math.log(end / start) / (4.0 * k * k * sim.time) / NU
-    late = -math.log(end / middle) / (4.0 * k * k * (sim.time - t_middle)) / NU
+    total = -math.log(end / start) / (4.0 * k * k * sim.time) / nu
+    late = -math.log(end / middle) / (4.0 * k * k * (sim.time - t_middle)) / nu
     return total, late
 
 
-def test_taylor_green_scheme_damping_does_not_fall_with_resolution():
-    """The cylinder cases' scheme (Wendland C2, h = 2 dp, Lind shifting, Molteni δ = 0.1, the
-    background pressure) at 20 and 30 particles per vortex (40 and 60 per side), as the Re
-    200 cylinder at D/20 and D/30: after the burst its decay is within 10 % of the physical ν
-    at both, and neither the late nor the total ν_eff/ν changes by more than 0.05 between
-    them. Measured (code of the commit that adds this test): late 1.059 and 1.043, total
-    1.230 and 1.218 (at 80 per side 1.042 and 1.213). So the scheme's damping of a vortex as
-    wide as the cylinder barely depends on dp: from D/20 to D/30 it lowers the effective Re of
-    the Re 200 wake by under 2 %, which at the slope of the published Cl amplitude bands'
-    midpoints (0.295 at Re 100, 0.625 at Re 200: 0.0033 per unit of Re) is about 0.01, against the
-    measured Cl step of +0.23 (tests/test_validation_flow.py, the D/30 run). What refinement
-    still resolves there is the flow a few particles across: the boundary layer and the shear
-    layers that leave it."""
-    coarse = total_and_late_effective_viscosity(40, **CYLINDER_SCHEME)
-    fine = total_and_late_effective_viscosity(60, **CYLINDER_SCHEME)
-    assert abs(coarse[1] - 1.0) < TARGET and abs(fine[1] - 1.0) < TARGET, (coarse, fine)
-    assert abs(coarse[0] - fine[0]) < 0.05 and abs(coarse[1] - fine[1]) < 0.05, (coarse, fine)
+def test_taylor_green_damping_at_the_re200_cylinder_resolution():
+    """The cylinder cases' scheme on a vortex matched to the Re 200 cylinder at D/20 and
+    D/30: 20 and 30 particles across each vortex (40 and 60 per side) at a vortex Reynolds
+    number of 200 (RE200_VORTEX_NU), so at the cylinder's cell Reynolds numbers too. After
+    the burst, the decay must exceed the physical ν by more than 10 % at 20 across (a damping
+    the Re 200 case cannot neglect), and the excess must fall by at least a quarter from 20
+    to 30 across (an excess of first order in dp falls by a third).
+
+    Measured (code of the commit that adds this test): 1.356 and 1.216 ν after the burst
+    (over 0-0.1 s, 1.850 and 1.714); at 40 across 1.173 (1.634). The excess ν_eff − ν is
+    0.036, 0.032 and 0.035 U dp: a numerical viscosity of first order in dp, of about 0.034
+    U dp. At ν = 1e-3 (the Re 100 vortex of the tests above, cell Re 2.5) the same scheme
+    gives 1.059 ν at 20 across and 1.043 at 30 (0.024 and 0.026 U dp). For the Re 200 cylinder
+    (U = 1 m/s, ν = 5e-4) 0.034 U dp is 0.34 ν at D/20 and 0.23 ν at D/30: an effective
+    Reynolds number of about 149 and 163, still some 18 % short of 200 at D/30. The lift
+    grows with Re (tests/test_validation_flow.py, the D/30 run): the published Cl amplitude
+    bands' midpoints (0.295 at Re 100, 0.625 at Re 200) give roughly 0.0033 per unit of Re,
+    which would put about 0.05 of the +0.23 Cl step from D/20 to D/30 on this damping. That
+    slope is a secant for an unconfined stream, so the share is rough."""
+    coarse = total_and_late_effective_viscosity(40, RE200_VORTEX_NU, **CYLINDER_SCHEME)
+    fine = total_and_late_effective_viscosity(60, RE200_VORTEX_NU, **CYLINDER_SCHEME)
+    assert coarse[1] - 1.0 > TARGET, (coarse, fine)
+    assert fine[1] - 1.0 < 0.75 * (coarse[1] - 1.0), (coarse, fine)
