@@ -320,15 +320,18 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # Predicted: uy 0.69-0.92 mm over 12-48 s (about 0.80, between the 12-24 s and 3-24 s
     # means, within two such errors), a pass with about a four-in-five chance; drag and lift
     # within 3 % of the [24s] row's 13.94 and 0.778 N/m (both pass). A run of about 93 min
-    # alone (the 12-24 s leg of [24s] took 1422 s). Revised after a review, with the run at
-    # about 7 % and no result seen (the prediction above stands as set): the run starts from
+    # alone (the 12-24 s leg of [24s] took 1422 s). Revision (de803bb, after a review, the run
+    # about 7 % done, no result seen); the prediction above is the one set before the run and
+    # the one it is judged against; this revises only its odds. The first attempt (at e37ce31)
+    # was lost at t = 4.38 s when its machine was shut down and was restarted from t = 0 at
+    # de803bb, which changes only tests and texts, still with no result seen. The run starts from
     # t = 0 and the code no longer reproduces old records bit for bit, so its twelve windows are
     # fresh samples and the centre itself is uncertain by about 0.19/sqrt(7) = 0.07 mm; with
     # that, the range is about 0.62-0.98 mm and the chance of a pass nearer two in three. The
     # 0.19 mm std rests on seven windows (about 30 % uncertain), and 3 s means are not quite
     # independent, so 0.055 mm is a rough lower bound. The lift's 3 s means over 12-24 s
-    # scatter by 5.6 %, so "within 3 %" of 0.778 has about a two-in-three chance, within 5 %
-    # is likelier; drag within 3 % stands (its 3 s means agree within 0.02 N/m).
+    # scatter with a std of 5.6 %, so "within 3 %" of 0.778 has about a two-in-three chance,
+    # within 5 % is likelier; drag within 3 % stands (its 3 s means agree within 0.02 N/m).
     pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
                  id="48s"),
     pytest.param("turek-hron-fsi1-24s", ("time.end=24.0", "metrics.analysis_window=[12.0,24.0]"),

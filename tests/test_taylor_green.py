@@ -5,11 +5,11 @@ periodic square of side L, solves the 2D Navier–Stokes equations exactly. Its 
 decays as E(t) = E0 exp(−4νk²t) (Taylor & Green 1937). A scheme that dissipates more than the
 physical ν decays faster; the effective viscosity is ν_eff = −ln(E(t)/E0) / (4k²t).
 
-Here Re = UL/ν = 100 and L = 40 dp, so that each vortex (L/2 across) has 20 particles, as the
-cylinder of the Re 100 case at D/20 has. This is the measurement behind the weak shedding of the
-Re 100 and Re 200 cylinders with their first scheme (tests/test_validation_flow.py), the first
-row below; the cylinder cases' scheme now is CYLINDER_SCHEME, measured at the Re 200 cylinder's
-own cell Reynolds number in the last test.
+Here Re = UL/ν = 100 (a vortex Reynolds number U (L/2)/ν of 50) and L = 40 dp, so that each vortex
+(L/2 across) has 20 particles, as the cylinder of the Re 100 case at D/20 has. This is the
+measurement behind the weak shedding of the Re 100 and Re 200 cylinders with their first scheme
+(tests/test_validation_flow.py), the first row below; the cylinder cases' scheme now is
+CYLINDER_SCHEME, measured at the Re 200 cylinder's own cell Reynolds number in the last test.
 """
 
 from __future__ import annotations
@@ -30,10 +30,12 @@ SPEED = 1.0
 NU = 1.0e-3
 RHO0 = 1000.0
 C0 = 10.0 * SPEED
-END = 0.1                      # 4νk²t = 1.58: the energy falls to a fifth
+END = 0.1                      # at NU, 4νk²t = 1.58: the energy falls to a fifth
 #: the cylinder cases' background pressure, 1.5 ρU² (cases/cylinder-re100)
 BACKGROUND = 1500.0
-TARGET = 0.10                  # ν_eff within 10 % of ν
+#: ν_eff within 10 % of ν; the last test uses it the other way, as the least excess that counts
+#: as a damping the Re 200 case cannot neglect
+TARGET = 0.10
 
 
 def taylor_green_acceleration(position: np.ndarray, nu: float) -> np.ndarray:
@@ -143,9 +145,8 @@ def test_taylor_green_shifting_and_a_wider_kernel_cut_the_excess(measured):
     assert excess["wendland2+lind"] < 0.75 * excess["cubic+lind"], measured
 
 
-
-#: The scheme of the cylinder cases (cases/cylinder-re100, cylinder-re200), which the first
-#: scheme of the tests above (cubic spline, h = 1.3 dp, no shifting) was
+#: The scheme the cylinder cases (cases/cylinder-re100, cylinder-re200) use now; their first
+#: scheme was the tests' default above (cubic spline, h = 1.3 dp, no shifting)
 CYLINDER_SCHEME = dict(background_pressure=BACKGROUND, kernel="wendland_c2", h_factor=2.0,
                        shifting="lind", density_diffusion="molteni", delta=0.1)
 #: ν for a vortex Reynolds number U (L/2)/ν of 200, the Re 200 cylinder's U D/ν: with each
@@ -185,16 +186,25 @@ def test_taylor_green_damping_at_the_re200_cylinder_resolution():
     to 30 across (an excess of first order in dp falls by a third).
 
     Measured (code of the commit that adds this test): 1.356 and 1.216 ν after the burst
-    (over 0-0.1 s, 1.850 and 1.714); at 40 across 1.173 (1.634). The excess ν_eff − ν is
-    0.036, 0.032 and 0.035 U dp: a numerical viscosity of first order in dp, of about 0.034
-    U dp. At ν = 1e-3 (the Re 100 vortex of the tests above, cell Re 2.5) the same scheme
-    gives 1.059 ν at 20 across and 1.043 at 30 (0.024 and 0.026 U dp). For the Re 200 cylinder
+    (over 0-0.1 s, 1.850 and 1.714); at 40 across 1.173 (1.634). The burst is over by 0.04 s:
+    over 0-0.02, 0.02-0.04, 0.04-0.07, 0.07-0.1, 0.1-0.15 and 0.15-0.2 s the rates are 2.81,
+    2.38, 1.30, 1.41, 1.38 and 1.33 ν at 20 across and 2.55, 2.37, 1.23, 1.21, 1.18 and 1.17 ν
+    at 30 (the latter still easing a little, so its excess may be some 0.03 ν lower later). The excess ν_eff − ν is
+    0.036, 0.032 and 0.035 U dp: close to a numerical viscosity of first order in dp, of about
+    0.034 U dp, at these cell Reynolds numbers (10, 6.7, 5). Not at 2.5: at ν = 1e-3 (the Re
+    100 vortex of the tests above) the same scheme gives 1.059 ν at 20 across, 1.043 at 30
+    and 1.042 at 40 (0.024, 0.026 and 0.034 U dp). For the Re 200 cylinder
     (U = 1 m/s, ν = 5e-4) 0.034 U dp is 0.34 ν at D/20 and 0.23 ν at D/30: an effective
     Reynolds number of about 149 and 163, still some 18 % short of 200 at D/30. The lift
     grows with Re (tests/test_validation_flow.py, the D/30 run): the published Cl amplitude
     bands' midpoints (0.295 at Re 100, 0.625 at Re 200) give roughly 0.0033 per unit of Re,
     which would put about 0.05 of the +0.23 Cl step from D/20 to D/30 on this damping. That
-    slope is a secant for an unconfined stream, so the share is rough."""
+    slope is a secant for an unconfined stream, so the share is rough. The same kind of secant
+    puts about −0.01 on Cd and +0.004 on St from D/20 to D/30, against +0.13 and −0.002
+    measured, so the Cd and St steps are not this damping's either. The under-resolved
+    boundary and shear layers are the other suspect; the two overlap (a thicker layer sheds
+    weaker vortices), and 0.034 U dp is a lower bound if the wake's particles disorder more
+    than this vortex's."""
     coarse = total_and_late_effective_viscosity(40, RE200_VORTEX_NU, **CYLINDER_SCHEME)
     fine = total_and_late_effective_viscosity(60, RE200_VORTEX_NU, **CYLINDER_SCHEME)
     assert coarse[1] - 1.0 > TARGET, (coarse, fine)
