@@ -185,27 +185,49 @@ def test_taylor_green_damping_at_the_re200_cylinder_resolution():
     the Re 200 case cannot neglect), and the excess must fall by at least a quarter from 20
     to 30 across (an excess of first order in dp falls by a third).
 
-    Measured (code of the commit that adds this test): 1.356 and 1.216 ν after the burst
-    (over 0-0.1 s, 1.850 and 1.714); at 40 across 1.173 (1.634). The burst is over by 0.04 s:
-    over 0-0.02, 0.02-0.04, 0.04-0.07, 0.07-0.1, 0.1-0.15 and 0.15-0.2 s the rates are 2.81,
-    2.38, 1.30, 1.41, 1.38 and 1.33 ν at 20 across and 2.55, 2.37, 1.23, 1.21, 1.18 and 1.17 ν
-    at 30 (the latter still easing a little, so its excess may be some 0.03 ν lower later). The excess ν_eff − ν is
-    0.036, 0.032 and 0.035 U dp: close to a numerical viscosity of first order in dp, of about
-    0.034 U dp, at these cell Reynolds numbers (10, 6.7, 5). Not at 2.5: at ν = 1e-3 (the Re
-    100 vortex of the tests above) the same scheme gives 1.059 ν at 20 across, 1.043 at 30
-    and 1.042 at 40 (0.024, 0.026 and 0.034 U dp). For the Re 200 cylinder
-    (U = 1 m/s, ν = 5e-4) 0.034 U dp is 0.34 ν at D/20 and 0.23 ν at D/30: an effective
-    Reynolds number of about 149 and 163, still some 18 % short of 200 at D/30. The lift
-    grows with Re (tests/test_validation_flow.py, the D/30 run): the published Cl amplitude
-    bands' midpoints (0.295 at Re 100, 0.625 at Re 200) give roughly 0.0033 per unit of Re,
-    which would put about 0.05 of the +0.23 Cl step from D/20 to D/30 on this damping. That
-    slope is a secant for an unconfined stream, so the share is rough. The same kind of secant
-    puts about −0.01 on Cd and +0.004 on St from D/20 to D/30, against +0.13 and −0.002
-    measured, so the Cd and St steps are not this damping's either. The under-resolved
-    boundary and shear layers are the other suspect; the two overlap (a thicker layer sheds
-    weaker vortices), and 0.034 U dp is a lower bound if the wake's particles disorder more
-    than this vortex's."""
+    Measured (code of the commit that adds this test): 1.356 and 1.216 ν after the burst (over
+    0-0.1 s, 1.850 and 1.714); at 40 across 1.173 (1.634). The burst is over by 0.04 s: over
+    0-0.02, 0.02-0.04, 0.04-0.07, 0.07-0.1, 0.1-0.15 and 0.15-0.2 s the rates are 2.81, 2.38,
+    1.30, 1.41, 1.38 and 1.33 ν at 20 across and 2.55, 2.37, 1.23, 1.21, 1.18 and 1.17 ν at 30
+    (the latter still easing a little, so its excess may be some 0.03 ν lower later). The excess
+    ν_eff − ν is 0.036, 0.032 and 0.035 U dp: close to a numerical viscosity of first order in
+    dp, of about 0.034 U dp, at these cell Reynolds numbers (10, 6.7, 5). Not at 2.5: at ν =
+    1e-3 (the Re 100 vortex of the tests above) the same scheme gives 1.059 ν at 20 across,
+    1.043 at 30 and 1.042 at 40 (0.024, 0.026 and 0.034 U dp). For the Re 200 cylinder (U = 1
+    m/s, ν = 5e-4) 0.034 U dp is 0.34 ν at D/20 and 0.23 ν at D/30: an effective Reynolds number
+    of about 149 and 163, still some 18 % short of 200 at D/30. The lift grows with Re
+    (tests/test_validation_flow.py, the D/30 run): the published Cl amplitude bands' midpoints
+    (0.295 at Re 100, 0.625 at Re 200) give roughly 0.0033 per unit of Re, which would put about
+    0.05 of the +0.23 Cl step from D/20 to D/30 on this damping. That slope is a secant for an
+    unconfined stream, so the share is rough. The same kind of secant puts about −0.01 on Cd and
+    +0.004 on St from D/20 to D/30, against +0.13 and −0.002 measured, so the Cd and St steps
+    are not this damping's either. The under-resolved boundary and shear layers are the other
+    suspect; the two overlap (a thicker layer sheds weaker vortices), and 0.034 U dp is a lower
+    bound if the wake's particles disorder more than this vortex's."""
     coarse = total_and_late_effective_viscosity(40, RE200_VORTEX_NU, **CYLINDER_SCHEME)
     fine = total_and_late_effective_viscosity(60, RE200_VORTEX_NU, **CYLINDER_SCHEME)
     assert coarse[1] - 1.0 > TARGET, (coarse, fine)
     assert fine[1] - 1.0 < 0.75 * (coarse[1] - 1.0), (coarse, fine)
+
+
+def test_taylor_green_shifting_not_density_diffusion_sets_the_re200_damping():
+    """Which of the cylinder scheme's switches carries its damping, on the vortex of the test
+    above at 20 across (40 per side): doubling the shifting coefficient (fluid.
+    shifting_coefficient 2 → 4) must cut the late excess ν_eff − ν by at least a quarter, and
+    halving the density diffusion (fluid.delta 0.1 → 0.05) must change it by less than a
+    quarter. So a less dissipative Re 200 run is one with stronger shifting, not less
+    diffusion.
+
+    Measured (code of the commit that adds this test; late ν_eff/ν, 0.04-0.1 s): the scheme
+    1.356; δ = 0.05, 1.339; A = 4, 1.210 (at 30 across 1.172 against 1.216); A = 1, 1.380;
+    no shifting, 1.410; cfl 0.1, 1.357 (so not the time step); h = 2.5 dp, 1.197 (1.122 at
+    30 across). The background pressure: at P_b = 0, 375 and 750 Pa against 1500, 1.264, 1.354
+    and 1.285 at 20 across (not monotonic: a scatter of some 0.05 ν, this measurement's noise)
+    and 1.127, 1.147 and 1.185 against 1.216 at 30 across (falling with P_b), so P_b carries
+    part of the damping too; lowering it is the DFG decision's (README), not tested here."""
+    late = {name: total_and_late_effective_viscosity(
+        40, RE200_VORTEX_NU, **{**CYLINDER_SCHEME, **change})[1] - 1.0
+        for name, change in {"scheme": {}, "delta 0.05": {"delta": 0.05},
+                             "shifting 4": {"shifting_coefficient": 4.0}}.items()}
+    assert late["shifting 4"] < 0.75 * late["scheme"], late
+    assert abs(late["delta 0.05"] - late["scheme"]) < 0.25 * late["scheme"], late

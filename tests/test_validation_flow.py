@@ -21,6 +21,7 @@ from coupling.flow_report import (
     DFG_RESOLUTION,
     RE20_RESOLUTION,
     RE100_RESOLUTION,
+    RE200_D20_10D_REPEAT,
     RE200_RESOLUTION_10D,
     corrected_coefficients,
 )
@@ -1470,6 +1471,33 @@ def test_cylinder_re200_d25_to_d30_step_within_a_quarter_band_at_10d(key):
     fine_step = (body(resolution_10d_run(30))[key] - body(resolution_10d_run(25))[key])
     band = RE200[key]
     assert abs(fine_step) < (band[1] - band[0]) / 4, fine_step
+
+
+# Set before the run, in the commit that adds this test. The 10 D D/20 record is of 74f5e5c; D/25
+# ran at f3cadef and D/30 at 66868eb-45d7837, later code (fluid changes between them include the
+# optional linear no-slip velocity, off here, and the reordering of the optional per-particle
+# arrays), and the Re 100 case repeated at 733d4e8 moved from its 9796ba3 record by Cd +0.0034,
+# Cl amplitude +0.0223 (+8.0 %) and St +0.0003 (docs/runs/cylinder-re100-rerun): the shedding
+# follows round-off, so a repeat is a second realisation. Tolerances: a quarter of the recorded
+# D/20-D/30 change (Cd +0.1263, Cl amplitude +0.2295: 0.032 and 0.057), and for St, whose change
+# (-0.0022) is within the windows' sampling, a quarter of its band (0.0025). Predicted: Cd moves by
+# under 0.015 (pass), the Cl amplitude by under 0.045 (pass, about two in three: Re 100's +8 %
+# would be +0.044 here), St by under 0.001 (pass). About 48 min alone (the record took 2894 s).
+@pytest.mark.validate
+@pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
+def test_cylinder_re200_d20_repeat_at_10d_moves_less_than_the_refinement(key):
+    """The 10 D D/20 run repeated at later code: each coefficient within a quarter of the
+    recorded D/20-D/30 change (St: a quarter of its band, as that change is within sampling).
+    If the repeat moves more, part of the recorded refinement steps is the code's or the
+    realisation's, not the resolution's."""
+    record = body(resolution_10d_run(20))[key]
+    repeat = body(run_case("cylinder-re200", VALIDATION_OUT / RE200_D20_10D_REPEAT,
+                           *NARROW_RE200, *RESOLUTION_10D_SETS[20]))[key]
+    if key == "strouhal":
+        tolerance = (RE200[key][1] - RE200[key][0]) / 4
+    else:
+        tolerance = abs(body(resolution_10d_run(30))[key] - record) / 4
+    assert abs(repeat - record) < tolerance, (record, repeat, tolerance)
 
 
 @pytest.mark.validate
