@@ -780,7 +780,33 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
                   f"D/20) would read: {'; '.join(scaled)}, if the ratios carry over to 20 D "
                   f"(not measured at D/{finest}; {check}). Bands: Cd 1.17–1.40, Cl amplitude "
                   f"0.50–0.75, St 0.19–0.20."]
+    repeat_line(lines, load, rev, by_per_d)
     lines.append("")
+
+
+def repeat_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float]]) -> None:
+    """The 10 D D/20 run repeated at later code (RE200_D20_10D_REPEAT), once it has completed
+    and D/30 is recorded: its change from the record against the tolerance its test sets, a
+    quarter of the recorded D/20-D/30 change (St: a quarter of its band)."""
+    repeat = load(RE200_D20_10D_REPEAT)
+    if repeat is None or repeat.get("status") != "completed" or not {20, 30} <= set(by_per_d):
+        return
+    b = repeat["metrics"]["bodies"]["cylinder"]
+    cells = []
+    for k in _LABELS:
+        change = _finite(b.get(k)) - by_per_d[20][k]
+        band = BANDS["cylinder-re200"][k]
+        tolerance = ((band[1] - band[0]) / 4 if k == "strouhal"
+                     else abs(by_per_d[30][k] - by_per_d[20][k]) / 4)
+        verdict = "within" if abs(change) < tolerance else "beyond"
+        cells.append(f"{_LABELS[k]} {_finite(b.get(k)):.4f} ({change:+.4f}, {verdict} "
+                     f"{tolerance:.4f})")
+    lines += ["", f"The D/20 run repeated at later code ({RE200_D20_10D_REPEAT}, {rev(repeat)}, "
+              f"{wall_time(repeat)}): {'; '.join(cells)}. In brackets: the change from the "
+              "D/20 row and the test's tolerance, a quarter of the D/20–D/30 change (St: a "
+              "quarter of its band, as its change is within the windows' sampling). A repeat "
+              "beyond it would put part of the refinement steps on the code or the shedding's "
+              "realisation, not on the resolution."]
 
 
 def crossing_cell(summary: dict, run_dir: Path) -> str:

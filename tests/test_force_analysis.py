@@ -654,7 +654,11 @@ def test_re200_resolution_section_takes_a_fourth_run():
     import copy
     from pathlib import Path
 
-    from coupling.flow_report import RE200_RESOLUTION_10D, resolution_section
+    from coupling.flow_report import (
+        RE200_D20_10D_REPEAT,
+        RE200_RESOLUTION_10D,
+        resolution_section,
+    )
 
     runs_dir = Path(__file__).resolve().parents[1] / "docs" / "runs"
     recorded = {name: json.loads((runs_dir / name / "summary.json").read_text())
@@ -677,6 +681,19 @@ def test_re200_resolution_section_takes_a_fourth_run():
     assert "at four D/dp" in four and "the D/25–D/30 change at most 2/3" in four
     assert "| 30 | " in four and "(+0.0500)" in four
     assert "D/30 over D/20 ratios" in four
+    assert "repeated at later code" not in four
+    repeat = copy.deepcopy(recorded[RE200_RESOLUTION_10D[20]])
+    repeat["metrics"]["bodies"]["cylinder"]["cl_amplitude"] += 0.02
+    repeat["metrics"]["bodies"]["cylinder"]["strouhal"] -= 0.003
+    with_repeat = section({**recorded, RE200_RESOLUTION_10D[30]: fourth,
+                           RE200_D20_10D_REPEAT: repeat})
+    # D/30 here is the D/25 run with Cd + 0.05, so the Cl tolerance is a quarter of D/25's step
+    cl_tolerance = abs(recorded[RE200_RESOLUTION_10D[25]]["metrics"]["bodies"]["cylinder"]
+                       ["cl_amplitude"] - recorded[RE200_RESOLUTION_10D[20]]["metrics"]
+                       ["bodies"]["cylinder"]["cl_amplitude"]) / 4
+    assert f"(+0.0200, within {cl_tolerance:.4f})" in with_repeat
+    assert "(-0.0030, beyond 0.0025)" in with_repeat
+    assert "mean Cd 1.3364 (+0.0000, within" in with_repeat
 
 
 def test_re100_background_section_sums_the_gauge_and_background_parts():
