@@ -785,28 +785,36 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
 
 
 def repeat_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float]]) -> None:
-    """The 10 D D/20 run repeated at later code (RE200_D20_10D_REPEAT), once it has completed
-    and D/30 is recorded: its change from the record against the tolerance its test sets, a
-    quarter of the recorded D/20-D/30 change (St: a quarter of its band)."""
-    repeat = load(RE200_D20_10D_REPEAT)
-    if repeat is None or repeat.get("status") != "completed" or not {20, 30} <= set(by_per_d):
+    """The 10 D D/20 run repeated at other code than its record's (RE200_D20_10D_REPEAT), once
+    it has completed and D/30 is recorded: its change from the record against the tolerance
+    its test sets, a quarter of the recorded D/20-D/30 change (St: a quarter of its band)."""
+    repeat, record = load(RE200_D20_10D_REPEAT), load(RE200_RESOLUTION_10D[20])
+    if (repeat is None or record is None or repeat.get("status") != "completed"
+            or not {20, 30} <= set(by_per_d)):
         return
+    same_code = (repeat["provenance"].get("git_revision")
+                 == record["provenance"].get("git_revision"))
     b = repeat["metrics"]["bodies"]["cylinder"]
     cells = []
     for k in _LABELS:
-        change = _finite(b.get(k)) - by_per_d[20][k]
+        value = _finite(b.get(k))
+        if not math.isfinite(value):
+            cells.append(f"{_LABELS[k]} missing")
+            continue
+        change = value - by_per_d[20][k]
         band = BANDS["cylinder-re200"][k]
         tolerance = ((band[1] - band[0]) / 4 if k == "strouhal"
                      else abs(by_per_d[30][k] - by_per_d[20][k]) / 4)
         verdict = "within" if abs(change) < tolerance else "beyond"
-        cells.append(f"{_LABELS[k]} {_finite(b.get(k)):.4f} ({change:+.4f}, {verdict} "
-                     f"{tolerance:.4f})")
-    lines += ["", f"The D/20 run repeated at later code ({RE200_D20_10D_REPEAT}, {rev(repeat)}, "
-              f"{wall_time(repeat)}): {'; '.join(cells)}. In brackets: the change from the "
-              "D/20 row and the test's tolerance, a quarter of the D/20–D/30 change (St: a "
-              "quarter of its band, as its change is within the windows' sampling). A repeat "
-              "beyond it would put part of the refinement steps on the code or the shedding's "
-              "realisation, not on the resolution."]
+        cells.append(f"{_LABELS[k]} {value:.4f} ({change:+.4f}, {verdict} {tolerance:.4f})")
+    code = ("at the record's own commit, so one realisation, not a repeat" if same_code
+            else f"at {rev(repeat)}, the D/20 row's at {rev(record)}")
+    lines += ["", f"The D/20 run repeated ({RE200_D20_10D_REPEAT}, {code}; {wall_time(repeat)}): "
+              f"{'; '.join(cells)}. In brackets: the change from the D/20 row and the test's "
+              "tolerance, a quarter of the D/20–D/30 change (St: a quarter of its band, as the "
+              "D/20–D/30 St change is within the windows' sampling). A repeat beyond it would "
+              "put part of the refinement steps on the code or the shedding's realisation, not "
+              "on the resolution."]
 
 
 def crossing_cell(summary: dict, run_dir: Path) -> str:

@@ -649,8 +649,9 @@ def test_first_order_limit_recovers_a_first_order_error():
 def test_re200_resolution_section_takes_a_fourth_run():
     """The report's Re 200 convergence block at 10 D with the three recorded runs, and with a
     fourth (a D/30 summary made from the D/25 one, Cd raised by 0.05): the count of D/dp in
-    words, the D/25-D/30 test named only when that run exists, its row with its step, and the
-    scaled-case line taken from the finest run over D/20."""
+    words, the D/25-D/30 test named only when that run exists, its row with its step, the
+    scaled-case line taken from the finest run over D/20, and the D/20 repeat's line only
+    once the repeat has completed and D/30 exists."""
     import copy
     from pathlib import Path
 
@@ -681,12 +682,19 @@ def test_re200_resolution_section_takes_a_fourth_run():
     assert "at four D/dp" in four and "the D/25–D/30 change at most 2/3" in four
     assert "| 30 | " in four and "(+0.0500)" in four
     assert "D/30 over D/20 ratios" in four
-    assert "repeated at later code" not in four
+    assert "D/20 run repeated" not in four
     repeat = copy.deepcopy(recorded[RE200_RESOLUTION_10D[20]])
     repeat["metrics"]["bodies"]["cylinder"]["cl_amplitude"] += 0.02
     repeat["metrics"]["bodies"]["cylinder"]["strouhal"] -= 0.003
+    repeat["provenance"]["git_revision"] = "0" * 40
+    assert "D/20 run repeated" not in section({**recorded, RE200_D20_10D_REPEAT: repeat,
+                                                RE200_RESOLUTION_10D[30]: None})
+    failed = {**repeat, "status": "failed"}
+    assert "D/20 run repeated" not in section({**recorded, RE200_RESOLUTION_10D[30]: fourth,
+                                                RE200_D20_10D_REPEAT: failed})
     with_repeat = section({**recorded, RE200_RESOLUTION_10D[30]: fourth,
                            RE200_D20_10D_REPEAT: repeat})
+    assert "the D/20 row's at rev" in with_repeat
     # D/30 here is the D/25 run with Cd + 0.05, so the Cl tolerance is a quarter of D/25's step
     cl_tolerance = abs(recorded[RE200_RESOLUTION_10D[25]]["metrics"]["bodies"]["cylinder"]
                        ["cl_amplitude"] - recorded[RE200_RESOLUTION_10D[20]]["metrics"]

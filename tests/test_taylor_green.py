@@ -9,7 +9,8 @@ Here Re = UL/ν = 100 (a vortex Reynolds number U (L/2)/ν of 50) and L = 40 dp,
 (L/2 across) has 20 particles, as the cylinder of the Re 100 case at D/20 has. This is the
 measurement behind the weak shedding of the Re 100 and Re 200 cylinders with their first scheme
 (tests/test_validation_flow.py), the first row below; the cylinder cases' scheme now is
-CYLINDER_SCHEME, measured at the Re 200 cylinder's own cell Reynolds number in the last test.
+CYLINDER_SCHEME, measured at the Re 200 cylinder's own cell Reynolds number in
+test_taylor_green_damping_at_the_re200_cylinder_resolution.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ C0 = 10.0 * SPEED
 END = 0.1                      # at NU, 4νk²t = 1.58: the energy falls to a fifth
 #: the cylinder cases' background pressure, 1.5 ρU² (cases/cylinder-re100)
 BACKGROUND = 1500.0
-#: ν_eff within 10 % of ν; the last test uses it the other way, as the least excess that counts
-#: as a damping the Re 200 case cannot neglect
+#: ν_eff within 10 % of ν; the Re 200 damping test uses it the other way, as the least excess
+#: that counts as a damping the Re 200 case cannot neglect
 TARGET = 0.10
 
 
@@ -189,19 +190,20 @@ def test_taylor_green_damping_at_the_re200_cylinder_resolution():
     0-0.1 s, 1.850 and 1.714); at 40 across 1.173 (1.634). The burst is over by 0.04 s: over
     0-0.02, 0.02-0.04, 0.04-0.07, 0.07-0.1, 0.1-0.15 and 0.15-0.2 s the rates are 2.81, 2.38,
     1.30, 1.41, 1.38 and 1.33 ν at 20 across and 2.55, 2.37, 1.23, 1.21, 1.18 and 1.17 ν at 30
-    (the latter still easing a little, so its excess may be some 0.03 ν lower later). The excess
-    ν_eff − ν is 0.036, 0.032 and 0.035 U dp: close to a numerical viscosity of first order in
-    dp, of about 0.034 U dp, at these cell Reynolds numbers (10, 6.7, 5). Not at 2.5: at ν =
-    1e-3 (the Re 100 vortex of the tests above) the same scheme gives 1.059 ν at 20 across,
-    1.043 at 30 and 1.042 at 40 (0.024, 0.026 and 0.034 U dp). For the Re 200 cylinder (U = 1
-    m/s, ν = 5e-4) 0.034 U dp is 0.34 ν at D/20 and 0.23 ν at D/30: an effective Reynolds number
-    of about 149 and 163, still some 18 % short of 200 at D/30. The lift grows with Re
-    (tests/test_validation_flow.py, the D/30 run): the published Cl amplitude bands' midpoints
-    (0.295 at Re 100, 0.625 at Re 200) give roughly 0.0033 per unit of Re, which would put about
-    0.05 of the +0.23 Cl step from D/20 to D/30 on this damping. That slope is a secant for an
-    unconfined stream, so the share is rough. The same kind of secant puts about −0.01 on Cd and
-    +0.004 on St from D/20 to D/30, against +0.13 and −0.002 measured, so the Cd and St steps
-    are not this damping's either. The under-resolved boundary and shear layers are the other
+    (both still easing a little over 0.1-0.2 s, so the late excesses may be some 0.02-0.04 ν
+    lower later). The excess ν_eff − ν is 0.036, 0.032 and 0.035 U dp: close to a numerical
+    viscosity of first order in dp, of about 0.034 U dp, at these cell Reynolds numbers (10,
+    6.7, 5). Not at 1.25-2.5: at ν = 1e-3 (the Re 100 vortex of the tests above, cell Re 2.5,
+    1.7 and 1.25) the same scheme gives 1.059 ν at 20 across, 1.043 at 30 and 1.042 at 40
+    (0.024, 0.026 and 0.034 U dp). For the Re 200 cylinder (U = 1 m/s, ν = 5e-4) 0.034 U dp is
+    0.34 ν at D/20 and 0.23 ν at D/30: an effective Reynolds number of about 149 and 163, still
+    some 18 % short of 200 at D/30. The lift grows with Re (tests/test_validation_flow.py, the
+    D/30 run): the published Cl amplitude bands' midpoints (0.295 at Re 100, 0.625 at Re 200)
+    give roughly 0.0033 per unit of Re, which would put about 0.05 of the +0.23 Cl step from
+    D/20 to D/30 on this damping. That slope is a secant for an unconfined stream, so the share
+    is rough. For Cd the same kind of secant points the other way (about −0.01 from D/20 to
+    D/30, against +0.13 measured); St's change (−0.002) is within the windows' sampling, the
+    secant's +0.004 not seen. The under-resolved boundary and shear layers are the other
     suspect; the two overlap (a thicker layer sheds weaker vortices), and 0.034 U dp is a lower
     bound if the wake's particles disorder more than this vortex's."""
     coarse = total_and_late_effective_viscosity(40, RE200_VORTEX_NU, **CYLINDER_SCHEME)
@@ -210,21 +212,24 @@ def test_taylor_green_damping_at_the_re200_cylinder_resolution():
     assert fine[1] - 1.0 < 0.75 * (coarse[1] - 1.0), (coarse, fine)
 
 
-def test_taylor_green_shifting_not_density_diffusion_sets_the_re200_damping():
-    """Which of the cylinder scheme's switches carries its damping, on the vortex of the test
-    above at 20 across (40 per side): doubling the shifting coefficient (fluid.
-    shifting_coefficient 2 → 4) must cut the late excess ν_eff − ν by at least a quarter, and
-    halving the density diffusion (fluid.delta 0.1 → 0.05) must change it by less than a
-    quarter. So a less dissipative Re 200 run is one with stronger shifting, not less
-    diffusion.
+def test_taylor_green_stronger_shifting_not_less_diffusion_cuts_the_re200_damping():
+    """Which of the cylinder scheme's switches lowers its damping, on the vortex of the test
+    above at 20 across (40 per side), the Re 200 cylinder at D/20: doubling the shifting
+    coefficient (fluid.shifting_coefficient 2 → 4) must cut the late excess ν_eff − ν by at
+    least a quarter, and halving the density diffusion (fluid.delta 0.1 → 0.05) must change
+    it by less than a quarter. So a less dissipative Re 200 run at D/20 is one with stronger
+    shifting or a wider kernel, not less density diffusion.
 
     Measured (code of the commit that adds this test; late ν_eff/ν, 0.04-0.1 s): the scheme
-    1.356; δ = 0.05, 1.339; A = 4, 1.210 (at 30 across 1.172 against 1.216); A = 1, 1.380;
-    no shifting, 1.410; cfl 0.1, 1.357 (so not the time step); h = 2.5 dp, 1.197 (1.122 at
-    30 across). The background pressure: at P_b = 0, 375 and 750 Pa against 1500, 1.264, 1.354
-    and 1.285 at 20 across (not monotonic: a scatter of some 0.05 ν, this measurement's noise)
-    and 1.127, 1.147 and 1.185 against 1.216 at 30 across (falling with P_b), so P_b carries
-    part of the damping too; lowering it is the DFG decision's (README), not tested here."""
+    1.356; δ = 0.05, 1.339; A = 4, 1.210 (a cut of 41 %; at 30 across only 20 %, 1.172
+    against 1.216, which would miss this quarter); A = 1, 1.380; no shifting, 1.410 (so
+    shifting does not carry the damping; more of it lowers it); cfl 0.1, 1.357 (not the time
+    step); h = 2.5 dp, 1.197 (a cut of 45 %; 1.122 at 30 across, 44 %). The background
+    pressure: at P_b = 0, 375 and 750 Pa against 1500, 1.264, 1.354 and 1.285 at 20 across
+    (not monotonic: a scatter of up to 0.09 ν, this single realisation's noise, the size of
+    the A = 4 assertion's margin of 0.057) and 1.127, 1.147 and 1.185 against 1.216 at 30
+    across (lower at lower P_b), so P_b carries part of the damping too; lowering it is the
+    DFG decision's (README), not tested here."""
     late = {name: total_and_late_effective_viscosity(
         40, RE200_VORTEX_NU, **{**CYLINDER_SCHEME, **change})[1] - 1.0
         for name, change in {"scheme": {}, "delta 0.05": {"delta": 0.05},

@@ -1035,12 +1035,12 @@ RE100_UNCONVERGED_CAUSE = (
     "viscosity, close to first order in dp at cell Reynolds numbers U dp/nu of 5-10 (about "
     "0.034 U dp on a Taylor-Green vortex, tests/test_taylor_green.py::test_taylor_green_"
     "damping_at_the_re200_cylinder_resolution: here, as estimates, about 0.23 nu at D/15 and "
-    "0.17 nu at D/20; cell-Re-matched runs of 60 and 80 per side give 0.21 and 0.17 nu), and "
+    "0.17 nu at D/20; cell-Re-matched runs of 60 and 80 per side give 0.22 and 0.17 nu), and "
     "the boundary and shear "
     "layers, whose thickness scales as D/sqrt(Re) (0.1 D: 1.5 dp at D/15, 2 dp at D/20), "
     "under a kernel whose support radius (h = 2 dp) is 0.27 D at D/15 and 0.2 D at D/20; the "
-    "lift and drag rise as dp is refined (the damping's secant accounts for little of the "
-    "drag's rise at Re 200, where it was measured). At D/20 Cd and the "
+    "lift and drag rise as dp is refined (for the drag, the damping's secant points the other "
+    "way at Re 200, where it was measured). At D/20 Cd and the "
     "Cl amplitude lie above the bands' tops: the bands are for "
     "an unbounded stream, and corrected for the case's 5 % blockage D/20 gives Cd 1.354 and "
     "Cl amplitude 0.343, but that correction of Cd and Cl did not hold between the Re 200 "
@@ -1350,13 +1350,13 @@ UNCONVERGED_RE200_CAUSE = (
     "case's U D/nu, tests/test_taylor_green.py::test_taylor_green_damping_at_the_re200_"
     "cylinder_resolution) it is "
     "close to a numerical viscosity of first order in dp at the case's cell Reynolds numbers "
-    "(5-10; not at 2.5), about 0.034 U dp, which is 0.34 nu at D/20 and 0.23 nu at D/30 and "
+    "(5-10; not at 1.25-2.5), about 0.034 U dp, which is 0.34 nu at D/20 and 0.23 nu at D/30 and "
     "puts the wake's effective Reynolds number near 149 and 163 (a lower bound on the damping "
     "if the wake's particles disorder more than the vortex's); the lift grows with Re (the "
     "published Cl bands' midpoints give roughly 0.0033 per unit of Re, about 0.05 of the Cl "
-    "step from D/20 to D/30), and the same kind of secant puts about -0.01 on Cd and +0.004 "
-    "on St from D/20 to D/30 against +0.13 and -0.002 measured, so the Cd and St steps are "
-    "not the damping's. And the flow a few particles across, "
+    "step from D/20 to D/30); for Cd the same kind of secant points the other way (-0.01 "
+    "against +0.13 measured), and St's change (-0.002) is within the windows' sampling, the "
+    "secant's +0.004 not seen. And the flow a few particles across, "
     "the boundary layer and the shear layers that leave it, whose thickness scales as "
     "D/sqrt(Re) (0.07 D: 1.4 dp at D/20, 1.8 at D/25), under a kernel whose support radius "
     "(h = 2 dp) is 0.2 D at D/20 and 0.16 D at D/25. The D/25 run also sheds earlier (the "
@@ -1482,22 +1482,27 @@ def test_cylinder_re200_d25_to_d30_step_within_a_quarter_band_at_10d(key):
 # D/20-D/30 change (Cd +0.1263, Cl amplitude +0.2295: 0.032 and 0.057), and for St, whose change
 # (-0.0022) is within the windows' sampling, a quarter of its band (0.0025). Predicted: Cd moves by
 # under 0.015 (pass), the Cl amplitude by under 0.045 (pass, about two in three: Re 100's +8 %
-# would be +0.044 here), St by under 0.001 (pass). About 48 min alone (the record took 2894 s).
+# would be +0.044 here), St by under 0.001 (pass). About 48 min (the record took 2894 s).
 @pytest.mark.validate
 @pytest.mark.parametrize("key", ["cd_mean", "cl_amplitude", "strouhal"])
 def test_cylinder_re200_d20_repeat_at_10d_moves_less_than_the_refinement(key):
     """The 10 D D/20 run repeated at later code: each coefficient within a quarter of the
     recorded D/20-D/30 change (St: a quarter of its band, as that change is within sampling).
     If the repeat moves more, part of the recorded refinement steps is the code's or the
-    realisation's, not the resolution's."""
-    record = body(resolution_10d_run(20))[key]
-    repeat = body(run_case("cylinder-re200", VALIDATION_OUT / RE200_D20_10D_REPEAT,
-                           *NARROW_RE200, *RESOLUTION_10D_SETS[20]))[key]
+    realisation's, not the resolution's. Without SPHFSI_REUSE_RUNS the record is re-run
+    too; at the repeat's code the two are one realisation and the test skips."""
+    record_run = resolution_10d_run(20)
+    repeat_run = run_case("cylinder-re200", VALIDATION_OUT / RE200_D20_10D_REPEAT,
+                          *NARROW_RE200, *RESOLUTION_10D_SETS[20])
+    revisions = [s["provenance"]["git_revision"] for s in (record_run, repeat_run)]
+    if revisions[0] == revisions[1]:
+        pytest.skip(f"the record and the repeat ran at one commit ({revisions[0][:7]}): no repeat")
+    record, repeat = body(record_run)[key], body(repeat_run)[key]
     if key == "strouhal":
         tolerance = (RE200[key][1] - RE200[key][0]) / 4
     else:
         tolerance = abs(body(resolution_10d_run(30))[key] - record) / 4
-    assert abs(repeat - record) < tolerance, (record, repeat, tolerance)
+    assert abs(repeat - record) < tolerance, (record, repeat, tolerance, revisions)
 
 
 @pytest.mark.validate
