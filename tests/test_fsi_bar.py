@@ -333,7 +333,26 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # scatter with a std of 5.6 %, so "within 3 %" of 0.778 has about a two-in-three chance,
     # within 5 % is likelier; drag within 3 % stands (its 3 s means agree within 0.02 N/m).
     pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
-                 id="48s"),
+                 id="48s", marks=pytest.mark.xfail(strict=True, reason=(
+    "Measured (docs/runs/turek-hron-fsi1-48s, clean de803bb, from t = 0, 78,769 steps): over "
+    "12-48 s tip uy 0.722 mm (-12.0 %), ux -0.7 %, drag 13.94 N/m (-2.5 %), lift 0.759 N/m "
+    "(-0.6 %). Target: each within 10 % of Turek & Hron, so uy misses by 2.0 %. Predicted "
+    "before the run (e37ce31): uy 0.69-0.92 mm, held, but a pass with about a four-in-five "
+    "chance (revised to two in three, no result seen), missed; drag and lift within 3 % of "
+    "the [24s] row's 13.94 and 0.778 N/m, held (+0.0 %, -2.4 %). The revision's premise "
+    "was wrong: the run reproduces the [24s] record to round-off through 24 s (its 12-24 s "
+    "mean equal to 2e-18 m), so only 24-48 s is new, and it gives 0.717 mm, no nearer the "
+    "reference. The standard error of the 12-48 s mean, from the tip's correlation time "
+    "(0.80 s; coupling.force_analysis.window_mean_uncertainty), is 0.066 mm (8.1 % of the "
+    "reference, on 22.5 independent samples); the twelve 3 s means (0.35-1.13 mm, std 0.20 "
+    "mm) give 0.058 mm. So the reference lies 1.5 such errors above the mean: the longer "
+    "window did not bring uy to it, and a bias of about 10 % below the reference is now "
+    "likelier than the wander alone (over 3-48 s uy is 0.762 mm, -7.1 %). Suspected cause: "
+    "the one-sided bar's load deficit (its four rows carry 95 % of the pressure difference, "
+    "tests/test_two_sided.py), while the fluid's total lift is within 0.6 %; the two-sided "
+    "bar, which carries all of it, gave uy +16 % over 12-24 s (test [two-sided-24s]). The "
+    "bar's own root moment over 12-48 s wanders in 3 s means from 0.031 to 0.052 N m/m. "
+    "Next: the two-sided bar over 12-48 s, and where along the bar the load falls short."))),
     pytest.param("turek-hron-fsi1-24s", ("time.end=24.0", "metrics.analysis_window=[12.0,24.0]"),
                  id="24s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured: the case's run continued to 24 s (resumed at f3877cd; 2767 s in all) and "
