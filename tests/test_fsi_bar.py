@@ -347,10 +347,12 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "reference, on 22.5 independent samples); the twelve 3 s means (0.35-1.13 mm, std 0.20 "
     "mm) give 0.058 mm. So the reference lies 1.5 such errors above the mean: the longer "
     "window did not bring uy to it, and a bias of about 10 % below the reference is now "
-    "likelier than the wander alone (over 3-48 s uy is 0.762 mm, -7.1 %). Suspected cause: "
-    "the one-sided bar's load deficit (its four rows carry 95 % of the pressure difference, "
-    "tests/test_two_sided.py), while the fluid's total lift is within 0.6 %; the two-sided "
-    "bar, which carries all of it, gave uy +16 % over 12-24 s (test [two-sided-24s]). The "
+    "likelier than the wander alone (over 3-48 s uy is 0.762 mm, -7.1 %). Suspected cause, "
+    "not settled: the one-sided bar's load deficit (its four rows carry 95 % of the pressure "
+    "difference, tests/test_two_sided.py, which would account for about 5 of the 12 %), "
+    "while the fluid's total lift is within 0.6 %; but the two-sided bar, which carries all "
+    "of it and whose own lift is about 7 % higher, gave uy +16 % over 12-24 s (test "
+    "[two-sided-24s]), a gap between the two bars larger than their loads' difference. The "
     "bar's own root moment over 12-48 s wanders in 3 s means from 0.031 to 0.052 N m/m. "
     "Next: the two-sided bar over 12-48 s, and where along the bar the load falls short."))),
     pytest.param("turek-hron-fsi1-24s", ("time.end=24.0", "metrics.analysis_window=[12.0,24.0]"),
