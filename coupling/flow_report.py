@@ -784,6 +784,16 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
     lines.append("")
 
 
+def repeat_tolerance(key: str, record: float, finest: float) -> float:
+    """How far the D/20 repeat may move ``key`` from its record: a quarter of the recorded
+    D/20-D/30 change (``finest`` is the D/30 value), or for St, whose change is within the
+    windows' sampling, a quarter of its band."""
+    if key == "strouhal":
+        band = BANDS["cylinder-re200"][key]
+        return (band[1] - band[0]) / 4
+    return abs(finest - record) / 4
+
+
 def repeat_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float]]) -> None:
     """The 10 D D/20 run repeated at other code than its record's (RE200_D20_10D_REPEAT), once
     it has completed and D/30 is recorded: its change from the record against the tolerance
@@ -802,9 +812,7 @@ def repeat_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float
             cells.append(f"{_LABELS[k]} missing")
             continue
         change = value - by_per_d[20][k]
-        band = BANDS["cylinder-re200"][k]
-        tolerance = ((band[1] - band[0]) / 4 if k == "strouhal"
-                     else abs(by_per_d[30][k] - by_per_d[20][k]) / 4)
+        tolerance = repeat_tolerance(k, by_per_d[20][k], by_per_d[30][k])
         verdict = "within" if abs(change) < tolerance else "beyond"
         cells.append(f"{_LABELS[k]} {value:.4f} ({change:+.4f}, {verdict} {tolerance:.4f})")
     code = ("at the record's own commit, so one realisation, not a repeat" if same_code
