@@ -63,6 +63,9 @@ RE200_RESOLUTION_10D = {15: "cylinder-re200-blockage-10-d-over-dp-15",
 #: the 10 D D/20 run repeated at later code than its record's (the D/25 and D/30 runs ran at
 #: later code too): how much of the refinement steps is the code's or the realisation's
 RE200_D20_10D_REPEAT = "cylinder-re200-blockage-10-repeat"
+#: the 10 D D/20 run with the shifting coefficient A doubled (4): whether the scheme's damping,
+#: which A = 4 cuts on a Taylor-Green vortex matched to the case, carries the Cl step to D/30
+RE200_D20_10D_SHIFTING_4 = "cylinder-re200-blockage-10-shifting-4"
 #: the Re 200 runs that differ only in the domain's width across the flow (20 D, 10 D, 25 D);
 #: each is compared with the narrowest one, 10 D, whose shift from the others is largest
 BLOCKAGE_RUNS = ("cylinder-re200", "cylinder-re200-blockage-10", "cylinder-re200-width-25")

@@ -22,6 +22,7 @@ from coupling.flow_report import (
     RE20_RESOLUTION,
     RE100_RESOLUTION,
     RE200_D20_10D_REPEAT,
+    RE200_D20_10D_SHIFTING_4,
     RE200_RESOLUTION_10D,
     corrected_coefficients,
     repeat_tolerance,
@@ -1508,6 +1509,30 @@ def test_cylinder_re200_d20_repeat_at_10d_moves_less_than_the_refinement(key):
             f"7f628e8, 2898 s): the repeat equals the record to round-off (Cd 1.3364, Cl "
             f"amplitude 0.5468, St 0.2052; changes +0.0000), a pass.")
     assert abs(repeat - record) < tolerance, (record, repeat, tolerance, revisions)
+
+
+# Set before the run, in the commit that adds this test (the D/20 record, 74f5e5c, was reproduced to
+# round-off at 7f628e8, so a change against it is the switch's, not the code's). On the Taylor-Green
+# vortex matched to this case (tests/test_taylor_green.py, 20 across, cell Re 10) A = 4 lowers the
+# late nu_eff/nu from 1.356 to 1.210: the scheme's excess from 0.36 to 0.21 nu, so the wake's
+# effective Reynolds number U D/nu_eff from about 147 to 165, beyond D/30's 163. By the published
+# bands' midpoints (secants per unit of Re for an unconfined stream: Cl amplitude 0.0033, Cd
+# -0.0007, St 0.00028) that is Cl +0.06, Cd -0.013, St +0.005. Predicted: Cl amplitude +0.02 to
+# +0.10 from the record's 0.5468 (a pass, about three in five); Cd within 0.05 of 1.3364, its sign
+# not predicted (the secant says down; on the DFG channel shifting on against off raised cD by 8 %
+# at D/10, through the pressure near the wall); St +0.000 to +0.006 from 0.2052. About 48 min.
+@pytest.mark.validate
+def test_cylinder_re200_d20_stronger_shifting_leaves_most_of_the_lift_step_at_10d():
+    """The 10 D D/20 run with the shifting coefficient doubled (A = 4): its Cl amplitude rises
+    from the record's by less than half the recorded D/20-D/30 step (0.2295). On the matched
+    Taylor-Green vortex A = 4 cuts the scheme's damping at D/20 below D/30's, so if the damping
+    carried the step, Cl would rise towards D/30's; a rise under half says the boundary and shear
+    layers' resolution carries most of it (their thickness, about 0.07 D, is 1.4 dp at D/20)."""
+    record = body(resolution_10d_run(20))["cl_amplitude"]
+    finest = body(resolution_10d_run(30))["cl_amplitude"]
+    shifted = body(run_case("cylinder-re200", VALIDATION_OUT / RE200_D20_10D_SHIFTING_4,
+                            *NARROW_RE200, "fluid.shifting_coefficient=4.0"))["cl_amplitude"]
+    assert shifted - record < (finest - record) / 2, (record, shifted, finest)
 
 
 @pytest.mark.validate
