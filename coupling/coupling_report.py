@@ -274,11 +274,13 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
 FSI1_REFERENCE = {"ux": 2.27e-5, "uy": 8.209e-4, "drag": 14.295, "lift": 0.7638}
 FSI1_TOLERANCE = 0.10
 #: Each case's run, the two-way run continued to 24 s (window 12-24 s), a two-way run to
-#: 48 s from t = 0 (window 12-48 s), the three with the bar
+#: 48 s from t = 0 (window 12-48 s), one to 36 s (12-36 s) with the mapping that keeps the
+#: bar's faces apart (coupling.mapping), the three with the bar
 #: two-sided (bodies.flag.two_sided: two-way, to 24 s, one-way), then the first scheme's
 #: (cubic spline, h = 1.3 dp, no shifting, 0.5 ms windows), kept for comparison.
 FSI1_RUNS = [("turek-hron-fsi1", "two-way"), ("turek-hron-fsi1-oneway", "one-way"),
              ("turek-hron-fsi1-24s", "two-way"), ("turek-hron-fsi1-48s", "two-way"),
+             ("turek-hron-fsi1-36s", "two-way"),
              ("turek-hron-fsi1-two-sided", "two-way"), ("turek-hron-fsi1-two-sided-24s", "two-way"),
              ("turek-hron-fsi1-oneway-two-sided", "one-way"),
              ("turek-hron-fsi1-cubic", "two-way"), ("turek-hron-fsi1-oneway-cubic", "one-way")]

@@ -24,6 +24,16 @@ the centroids about their area-weighted mean, λ = ΔF / ΣA and J μ = ΔM', wh
 J = Σ A_f (|c'_f|² I − c'_f c'_fᵀ). Constant tractions per facet assemble to nodal forces whose
 sum is Σ A_f t_f and whose moment is Σ c_f × A_f t_f exactly (same quadrature, isoparametric
 elements), so the structure receives the fluid's resultant to round-off.
+
+Given the facets' normals, each facet interpolates only from particles that face its way
+(unit normals with n_p · n_f ≥ 1/2). Without that, a body thinner than the neighbourhood (the
+Turek–Hron bar, 4 particles across) mixes its faces: the nearest particles of a facet on the
+upper face include the lower face's, whose traction points the other way, and the correction
+then restores the resultant with a distribution that is not the fluid's. Measured on the FSI1
+bar's mean SPH load (docs/runs/turek-hron-fsi1-48s, 12-48 s): its static tip deflection is
+0.833 mm with the load applied where the particles are, 0.754 mm mapped without the normals
+(12 neighbours; -0.60 mm with 8), and 0.82 mm with them and the cut-off of
+:data:`SPREAD_CUTOFF` (tests/test_mapping.py).
 """
 
 from __future__ import annotations
@@ -56,26 +66,37 @@ class LinearMLS:
     """
 
     def __init__(self, source: np.ndarray, target: np.ndarray, neighbours: int = 12,
-                 dim: int = 3) -> None:
+                 dim: int = 3, source_normals: np.ndarray | None = None,
+                 target_normals: np.ndarray | None = None) -> None:
         source = np.asarray(source, dtype=float)[:, :dim]
         target = np.asarray(target, dtype=float)[:, :dim]
         k = min(neighbours, source.shape[0])
         if k < dim + 1:
             raise ValueError(f"linear interpolation in {dim}D needs at least {dim + 1} source "
                              f"points; got {source.shape[0]}")
-        distance, index = cKDTree(source).query(target, k=k)
-        distance = distance.reshape(len(target), k)
-        index = index.reshape(len(target), k)
-        support = 1.5 * distance[:, -1:] + 1e-300
-        weight = wendland_c2(distance / support)
+        if source_normals is None:
+            distance, index = cKDTree(source).query(target, k=k)
+            distance = distance.reshape(len(target), k)
+            index = index.reshape(len(target), k)
+            facing = np.ones((len(target), k), dtype=bool)
+        else:
+            distance, index, facing = _facing_neighbours(source, target, k, source_normals,
+                                                         target_normals)
+        support = 1.5 * np.max(np.where(facing, distance, 0.0), axis=1, keepdims=True) + 1e-300
+        weight = wendland_c2(distance / support) * facing
+        # About the neighbours' weighted centre, so that the constant and the linear parts are
+        # orthogonal and a direction left out (SPREAD_CUTOFF) takes nothing from the constant;
+        # scaled by the support, so that A is well conditioned at any size.
+        centre = np.einsum("nk,nki->ni", weight, source[index]) / weight.sum(axis=1)[:, None]
         basis = np.concatenate([np.ones((len(target), k, 1)),
-                                source[index] - target[:, None, :]], axis=2)
-        # Scale the linear part by the support, so that A is well conditioned at any size.
-        basis[:, :, 1:] /= support[:, :, None]
+                                (source[index] - centre[:, None, :]) / support[:, :, None]],
+                               axis=2)
+        at_target = np.concatenate([np.ones((len(target), 1)), (target - centre) / support],
+                                   axis=1)
         moment = np.einsum("nk,nki,nkj->nij", weight, basis, basis)
-        inverse = np.linalg.pinv(moment, rcond=1e-12)
+        inverse = np.linalg.pinv(moment, rcond=SPREAD_CUTOFF)
         self.index = index
-        self.coefficient = np.einsum("ni,nk,nki->nk", inverse[:, 0, :], weight, basis)
+        self.coefficient = np.einsum("ni,nij,nk,nkj->nk", at_target, inverse, weight, basis)
         self.num_source = source.shape[0]
 
     def __call__(self, values: np.ndarray) -> np.ndarray:
@@ -84,6 +105,40 @@ class LinearMLS:
         if values.shape[0] != self.num_source:
             raise ValueError(f"expected {self.num_source} source values, got {values.shape[0]}")
         return np.einsum("nk,nk...->n...", self.coefficient, values[self.index])
+
+
+#: The linear basis leaves out the directions in which a target's neighbours spread by less
+#: than about 1 % of the support: pinv's relative cut-off on the moment matrix, whose
+#: eigenvalues scale with the spread squared. Kept, a direction of almost no spread (the
+#: particles of one face of a thin bar, bent by 1e-4 of the support off the facets) fixes a
+#: gradient from that noise and amplifies it without bound as the spread vanishes; a
+#: cylinder's curvature across 12 neighbours (about 10 % of the support) is kept.
+SPREAD_CUTOFF = 1e-4
+#: A source point faces a target's way when their unit normals' dot product is at least this
+FACING_COSINE = 0.5
+
+
+def _facing_neighbours(source: np.ndarray, target: np.ndarray, k: int, source_normals,
+                       target_normals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The k nearest source points of each target among those facing its way (see
+    :data:`FACING_COSINE`), searched among its 4k nearest: (distance, index, facing), each
+    (N, k), facing False in the slots left over where fewer face it."""
+    if target_normals is None:
+        raise ValueError("source_normals need target_normals too")
+    search = min(4 * k, source.shape[0])
+    distance, index = cKDTree(source).query(target, k=search)
+    distance = distance.reshape(len(target), search)
+    index = index.reshape(len(target), search)
+    ns = np.asarray(source_normals, dtype=float)[:, :3]
+    nt = np.asarray(target_normals, dtype=float)[:, :3]
+    facing = np.einsum("nqi,ni->nq", ns[index], nt) >= FACING_COSINE
+    if not np.all(facing.any(axis=1)):
+        lonely = target[~facing.any(axis=1)][0]
+        raise ValueError(f"no source point among the {search} nearest of the target at "
+                         f"{lonely.tolist()} faces its way (normals within 60 degrees)")
+    order = np.argsort(~facing, axis=1, kind="stable")[:, :k]  # facing first, nearest first
+    return (np.take_along_axis(distance, order, axis=1), np.take_along_axis(index, order, axis=1),
+            np.take_along_axis(facing, order, axis=1))
 
 
 @dataclass(frozen=True)
@@ -132,12 +187,16 @@ class LoadMapping:
         The point of the reported moments (the pier's base centre).
     neighbours:
         Particles per facet in the interpolation.
+    normals:
+        (M, 3) the facets' outward unit normals: each facet then interpolates only from the
+        particles facing its way (the module's docstring). Without them, any particle.
     """
 
     def __init__(self, centroids: np.ndarray, areas: np.ndarray, moment_origin=(0.0, 0.0, 0.0),
-                 neighbours: int = 12) -> None:
+                 neighbours: int = 12, normals: np.ndarray | None = None) -> None:
         self.centroids = np.asarray(centroids, dtype=float)
         self.areas = np.asarray(areas, dtype=float)
+        self.normals = None if normals is None else np.asarray(normals, dtype=float)
         self.origin = np.asarray(moment_origin, dtype=float)
         self.neighbours = neighbours
         self._operator: LinearMLS | None = None
@@ -150,17 +209,20 @@ class LoadMapping:
         self._arm = arm
         self._total_area = total
 
-    def _interpolator(self, points: np.ndarray) -> LinearMLS:
+    def _interpolator(self, load: InterfaceLoad) -> LinearMLS:
         # The particle surface moves little (or not at all): rebuild only when it moved.
+        points = load.points
         if self._operator is None or self._operator_points.shape != points.shape or not (
                 np.allclose(self._operator_points, points, rtol=0.0, atol=1e-12)):
-            self._operator = LinearMLS(points, self.centroids, self.neighbours)
+            facing = {} if self.normals is None else {"source_normals": load.normals,
+                                                      "target_normals": self.normals}
+            self._operator = LinearMLS(points, self.centroids, self.neighbours, **facing)
             self._operator_points = points.copy()
         return self._operator
 
     def map(self, load: InterfaceLoad) -> MappedLoad:
         """Facet tractions (M, 3) carrying exactly the load's total force and moment."""
-        traction = self._interpolator(load.points)(load.traction)
+        traction = self._interpolator(load)(load.traction)
         forces = traction * self.areas[:, None]
         force_source = load.total_force()
         moment_source = load.total_moment(self.mean_point)

@@ -71,7 +71,8 @@ def structure_from_history(case: CaseConfig, out_dir: pathlib.Path,
     facets = model.facet_set("wetted_surface").gather()
     tractions, sources = [], []
     if comm.rank == 0:
-        mapping = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre)
+        mapping = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre,
+                              normals=facets.normals)
         for frame in frames:
             mapped = mapping.map(frame)
             tractions.append(mapped.traction)

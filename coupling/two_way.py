@@ -504,7 +504,7 @@ class ElasticCoupling(CouplingTotals):
             lambda *_: None)
         facets = self.model.facet_set("wetted_surface").gather()
         self.mapping = LoadMapping(facets.centroids, facets.areas,
-                                   moment_origin=self.model.base_centre)
+                                   moment_origin=self.model.base_centre, normals=facets.normals)
         from coupling.runner import body_particle_sets
 
         # The body as built (identity order): not the current positions, which on a resume

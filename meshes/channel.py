@@ -6,7 +6,11 @@ The triangles are ``body_size`` long on the cylinder and grow linearly with the 
 it to ``far_size``, reached ``grading_distance`` away.
 
 Named physical groups: ``inflow`` (x = 0), ``outflow`` (x = length), ``walls`` (y = 0 and
-y = height), ``cylinder`` (the circle) and ``volume`` (the fluid).
+y = height), ``cylinder`` (the circle) and ``volume`` (the fluid). With ``bar_tip_x`` the body
+is the Turek & Hron (2006) one instead: the cylinder with a rigid bar ``bar_thickness`` thick
+behind it, centred on y = center[1], from the circle to its tip at x = ``bar_tip_x`` (their
+CFD tests: 2.5 x 0.41 m, tip at 0.6, 0.02 thick); the bar's three faces are the group ``bar``
+and the circle's two remaining arcs are ``cylinder``.
 
 It meshes the *fluid*, for the finite-element reference solution of the benchmark
 (:mod:`structure.flow_reference`) against which the SPH runs' split of the drag into its
@@ -21,7 +25,7 @@ import gmsh
 
 from meshes._gmsh import add_named_groups, close, gmsh_session, mesh_and_write
 
-GROUPS = ("inflow", "outflow", "walls", "cylinder", "volume")
+GROUPS = ("inflow", "outflow", "walls", "cylinder", "bar", "volume")
 
 
 def dfg_channel_msh(
@@ -35,6 +39,8 @@ def dfg_channel_msh(
     diameter: float = 0.1,
     center: tuple[float, float] = (0.2, 0.2),
     order: int = 2,
+    bar_tip_x: float | None = None,
+    bar_thickness: float = 0.02,
 ) -> Path:
     """Write a triangle mesh of the DFG channel around its cylinder (2D, x-y plane).
 
@@ -49,15 +55,23 @@ def dfg_channel_msh(
     if not (radius < cx < length - radius and radius < cy < height - radius):
         raise ValueError(f"the cylinder (centre {center}, diameter {diameter}) must lie inside "
                          f"the {length} x {height} channel")
+    half = 0.5 * bar_thickness
+    if bar_tip_x is not None and not (cx + radius < bar_tip_x < length and 0.0 < half < radius):
+        raise ValueError(f"the bar (tip at x = {bar_tip_x}, thickness {bar_thickness}) must "
+                         f"start inside the cylinder, be thinner than it and end inside the "
+                         f"channel (x < {length})")
     with gmsh_session("dfg_channel"):
         occ = gmsh.model.occ
         channel = occ.addRectangle(0.0, 0.0, 0.0, length, height)
-        disc = occ.addDisk(cx, cy, 0.0, radius, radius)
-        (fluid, *_), _ = occ.cut([(2, channel)], [(2, disc)])
+        body = [(2, occ.addDisk(cx, cy, 0.0, radius, radius))]
+        if bar_tip_x is not None:
+            bar = occ.addRectangle(cx, cy - half, 0.0, bar_tip_x - cx, bar_thickness)
+            body, _ = occ.fuse(body, [(2, bar)])
+        (fluid, *_), _ = occ.cut([(2, channel)], body)
         occ.synchronize()
 
         named: dict[str, list[int]] = {name: [] for name in GROUPS[:-1]}
-        circle = []
+        on_body = []
         for _, tag in gmsh.model.getBoundary([fluid], oriented=False):
             x0, y0, _, x1, y1, _ = gmsh.model.getBoundingBox(1, tag)
             if close(x0, 0.0, length) and close(x1, 0.0, length):
@@ -66,14 +80,17 @@ def dfg_channel_msh(
                 named["outflow"].append(tag)
             elif close(y0, y1, height) and (close(y0, 0.0, height) or close(y0, height, height)):
                 named["walls"].append(tag)
+            elif bar_tip_x is not None and x1 > cx + 1.01 * radius:
+                named["bar"].append(tag)
+                on_body.append(tag)
             else:
                 named["cylinder"].append(tag)
-                circle.append(tag)
+                on_body.append(tag)
         add_named_groups(1, named)
         add_named_groups(2, {"volume": [fluid[1]]})
         field = gmsh.model.mesh.field
         distance = field.add("Distance")
-        field.setNumbers(distance, "CurvesList", circle)
+        field.setNumbers(distance, "CurvesList", on_body)
         field.setNumber(distance, "NumPointsPerCurve", 400)
         threshold = field.add("Threshold")
         field.setNumber(threshold, "InField", distance)
@@ -86,3 +103,4 @@ def dfg_channel_msh(
         gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
         return mesh_and_write(Path(path), 2, order)
+

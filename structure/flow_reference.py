@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 import ufl
 from dolfinx import fem, geometry
+from dolfinx.cpp.mesh import entities_to_geometry
 from dolfinx.fem.petsc import NonlinearProblem
 from dolfinx.nls.petsc import NewtonSolver
 from mpi4py import MPI
@@ -66,12 +67,19 @@ class ChannelFlowForces:
     cl_surface: float
     cd_pressure: float
     cd_viscous: float
-    delta_p: float        # p(x_c - R, y_c) - p(x_c + R, y_c)
+    delta_p: float | None  # p(x_c - R, y_c) - p(x_c + R, y_c); None behind a bar
     cells: int
     dofs: int
     newton_iterations: int
     probe_pressure: tuple[float, ...] = ()   # p at the ``pressure_probes`` asked for
     probe_velocity: tuple[tuple[float, float], ...] = ()  # u there
+    # With a bar (the mesh's group ``bar``), its own load in kinematic units (force / ρ per
+    # unit depth): the force (x, y), the moment about ``bar_root`` and, per strip between
+    # consecutive ``bar_strip_edges`` in x, the force (x, y) on its upper face (y above the
+    # root's) and on its lower face: (fx_upper, fy_upper, fx_lower, fy_lower)
+    bar_force: tuple[float, float] | None = None
+    bar_root_moment: float | None = None
+    bar_strip_force: tuple[tuple[float, float, float, float], ...] = ()
 
     def as_dict(self) -> dict[str, float | int]:
         return asdict(self)
@@ -82,13 +90,22 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
                       diameter: float = DFG_2D_1["diameter"],
                       center: tuple[float, float] = DFG_2D_1["center"],
                       pressure_probes: np.ndarray | None = None,
+                      bar_root: tuple[float, float] | None = None,
+                      bar_strip_edges: np.ndarray | None = None,
+                      bar_deflection: tuple[np.ndarray, np.ndarray] | None = None,
                       comm: MPI.Comm = MPI.COMM_WORLD) -> ChannelFlowForces:
-    """Steady channel flow past the cylinder on the mesh ``msh`` (named groups ``inflow``,
-    ``outflow``, ``walls``, ``cylinder``); the cylinder's force coefficients, and the pressure
-    and velocity at the (n, 2) points ``pressure_probes`` if given (each must lie in the fluid
-    mesh)."""
+    """Steady channel flow past the body on the mesh ``msh`` (named groups ``inflow``,
+    ``outflow``, ``walls``, ``cylinder`` and, for Turek & Hron's body, ``bar``); the body's
+    force coefficients, and the pressure and velocity at the (n, 2) points ``pressure_probes``
+    if given (each must lie in the fluid mesh). With a bar, also its own load (its force, its
+    moment about ``bar_root`` and their strips between ``bar_strip_edges``; see
+    :class:`ChannelFlowForces`). ``bar_deflection`` = (x, w) bends the bar first: see
+    :func:`bend_bar`."""
     domain = read_domain(msh, comm)
     mesh = domain.mesh
+    body = ("cylinder", "bar") if domain.has_group("bar") else ("cylinder",)
+    if bar_deflection is not None:
+        bend_bar(domain, *bar_deflection)
     fdim = mesh.topology.dim - 1
     velocity = ufl.VectorElement("Lagrange", mesh.ufl_cell(), 2)
     pressure = ufl.FiniteElement("Lagrange", mesh.ufl_cell(), 1)
@@ -108,7 +125,7 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
     def still(x: np.ndarray) -> np.ndarray:
         return np.zeros((2, x.shape[1]))
 
-    bcs = [velocity_bc(inflow, ("inflow",)), velocity_bc(still, ("walls", "cylinder"))]
+    bcs = [velocity_bc(inflow, ("inflow",)), velocity_bc(still, ("walls", *body))]
     state = fem.Function(space)
     u, p = ufl.split(state)
     v, q = ufl.TestFunctions(space)
@@ -133,16 +150,20 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
     mean_speed = 2.0 * u_max / 3.0
     scale = 2.0 / (mean_speed**2 * diameter)
     n = ufl.FacetNormal(mesh)
-    ds = ufl.Measure("ds", domain=mesh, subdomain_data=domain.facet_tags,
-                     subdomain_id=domain.tag("cylinder"))
+    boundary = ufl.Measure("ds", domain=mesh, subdomain_data=domain.facet_tags)
+    ds = boundary(tuple(domain.tag(name) for name in body))
 
     def total(form) -> float:
-        return comm.allreduce(fem.assemble_scalar(fem.form(form)), op=MPI.SUM)
+        compiled = form if isinstance(form, fem.FormMetaClass) else fem.form(form)
+        return comm.allreduce(fem.assemble_scalar(compiled), op=MPI.SUM)
 
     parts = {}
     for axis in (0, 1):
         parts[("p", axis)] = scale * total(p * n[axis] * ds)
         parts[("v", axis)] = -scale * total(nu * ufl.dot(ufl.grad(u) * n, _unit(axis)) * ds)
+    bar = {} if len(body) == 1 else _bar_load(
+        p * n - nu * ufl.grad(u) * n, boundary(domain.tag("bar")), mesh, total,
+        bar_root, bar_strip_edges)
 
     volume = []
     for axis in (0, 1):
@@ -150,7 +171,8 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
         probe = fem.Function(space)
         dofs = fem.locate_dofs_topological((space.sub(0).sub(axis),
                                             velocity_space.sub(axis).collapse()[0]),
-                                           fdim, domain.facets("cylinder"))[0]
+                                           fdim, np.concatenate([domain.facets(name)
+                                                                 for name in body]))[0]
         probe.x.array[dofs] = 1.0
         probe.x.scatter_forward()
         tested = ufl.replace(residual, {v: ufl.split(probe)[0], q: ufl.split(probe)[1]})
@@ -158,9 +180,12 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
 
     pressure_field = state.sub(1).collapse()
     radius = 0.5 * diameter
-    stagnation = _point_values(pressure_field, np.array([[center[0] - radius, center[1]],
-                                                          [center[0] + radius, center[1]]]),
-                               comm)
+    delta_p = None
+    if len(body) == 1:
+        stagnation = _point_values(pressure_field, np.array([[center[0] - radius, center[1]],
+                                                              [center[0] + radius, center[1]]]),
+                                   comm)
+        delta_p = float(stagnation[0] - stagnation[1])
     probes = () if pressure_probes is None else tuple(
         float(value) for value in _point_values(pressure_field, pressure_probes, comm))
     velocities = () if pressure_probes is None else tuple(zip(*(
@@ -172,10 +197,54 @@ def solve_dfg_channel(msh: str | Path, *, nu: float = DFG_2D_1["nu"],
         cd_surface=parts[("p", 0)] + parts[("v", 0)],
         cl_surface=parts[("p", 1)] + parts[("v", 1)],
         cd_pressure=parts[("p", 0)], cd_viscous=parts[("v", 0)],
-        delta_p=float(stagnation[0] - stagnation[1]),
+        delta_p=delta_p,
         cells=domain.num_cells,
         dofs=space.dofmap.index_map.size_global * space.dofmap.index_map_bs,
-        newton_iterations=int(iterations), probe_pressure=probes, probe_velocity=velocities)
+        newton_iterations=int(iterations), probe_pressure=probes, probe_velocity=velocities,
+        **bar)
+
+
+def bend_bar(domain, xs: np.ndarray, ws: np.ndarray, blend_distance: float = 0.05) -> None:
+    """Move the mesh's nodes so that the bar's faces are displaced across the flow by w(x)
+    (linear between the samples (``xs``, ``ws``), 0 before the first, w at the last beyond
+    it), and the fluid around them by w(x) b(r), r the distance from the straight bar and
+    b = (1 - s)² (1 + 2 s), s = r / ``blend_distance``, a smooth step from 1 to 0. Moving
+    nodes rather than meshing the bent bar keeps the mesh's connectivity, so that a small
+    bend changes the solution smoothly (a new mesh changes the lift by about 2 % at D/20)."""
+    mesh = domain.mesh
+    fdim = mesh.topology.dim - 1
+    mesh.topology.create_connectivity(fdim, mesh.topology.dim)
+    nodes = entities_to_geometry(mesh._mesh, fdim, domain.facets("bar"), False).ravel()
+    x = mesh.geometry.x
+    low = domain.comm.allreduce(x[nodes, :2].min(axis=0, initial=np.inf), op=MPI.MIN)
+    high = domain.comm.allreduce(x[nodes, :2].max(axis=0, initial=-np.inf), op=MPI.MAX)
+    gap = np.maximum(np.maximum(low - x[:, :2], x[:, :2] - high), 0.0)
+    s = np.minimum(np.hypot(gap[:, 0], gap[:, 1]) / blend_distance, 1.0)
+    w = np.interp(x[:, 0], xs, ws, left=0.0, right=ws[-1])
+    x[:, 1] += w * (1.0 - s) ** 2 * (1.0 + 2.0 * s)
+
+
+def _bar_load(traction, ds, mesh, total, root, strip_edges) -> dict:
+    """The bar's force ∮ t ds, its moment ∮ (r - r_root) × t ds about ``root`` and the force
+    on each face's strips of x between consecutive ``strip_edges``, for the traction
+    t = p n - ν ∇u n on the bar (n out of the fluid: the force the fluid exerts on the bar,
+    per unit density)."""
+    if root is None:
+        raise ValueError("a mesh with a bar needs bar_root, the point its moment is taken about")
+    x = ufl.SpatialCoordinate(mesh)
+    moment = (x[0] - root[0]) * traction[1] - (x[1] - root[1]) * traction[0]
+    edges = np.asarray([] if strip_edges is None else strip_edges, dtype=float)
+    upper = ufl.conditional(ufl.ge(x[1], root[1]), 1.0, 0.0)
+    start, end = fem.Constant(mesh, 0.0), fem.Constant(mesh, 0.0)  # one compiled form per part
+    inside = ufl.conditional(ufl.And(ufl.ge(x[0], start), ufl.lt(x[0], end)), 1.0, 0.0)
+    parts = [fem.form(inside * side * traction[axis] * ds)
+             for side in (upper, 1.0 - upper) for axis in (0, 1)]
+    strips = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        start.value, end.value = a, b
+        strips.append(tuple(total(part) for part in parts))
+    return {"bar_force": (total(traction[0] * ds), total(traction[1] * ds)),
+            "bar_root_moment": total(moment * ds), "bar_strip_force": tuple(strips)}
 
 
 def _unit(axis: int) -> ufl.core.expr.Expr:

@@ -332,6 +332,21 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # independent, so 0.055 mm is a rough lower bound. The lift's 3 s means over 12-24 s
     # scatter with a std of 5.6 %, so "within 3 %" of 0.778 has about a two-in-three chance,
     # within 5 % is likelier; drag within 3 % stands (its 3 s means agree within 0.02 N/m).
+    # Set before the run, in the commit that adds this row (the case's scheme, from t = 0, with
+    # the mapping that keeps the bar's faces apart and leaves out directions of no spread:
+    # coupling.mapping). The [48s] run's mean load over 12-48 s, mapped as that run mapped it,
+    # bends the bar statically to 0.754 mm; mapped now, to 0.826 mm; applied where the
+    # particles are, to 0.833 mm (tests/test_mapping.py). Its 0.722 mm scaled by 0.826/0.754
+    # is 0.79 mm. The fix changes the bar's motion, so this run is a fresh realisation, and
+    # the standard error of a 12-36 s mean is about 0.075 mm (the [48s] run's 0.066 mm on
+    # 12-48 s, scaled by the square root of the windows' ratio). Predicted: uy 0.66-0.94 mm
+    # (0.79 within two such errors), a pass with about a seven-in-ten chance; drag 13.9-14.0
+    # N/m (the load on the cylinder is unchanged); lift 0.70-0.76 N/m, lower than [48s]'s
+    # 0.759 because the bar bends more (the finite-element FSI1 reference falls by 0.44 N/m
+    # per mm of tip uy: coupling.turek_hron_reference). About 71 min alone (the [48s] run
+    # stepped at about 6.4e5 particle-steps/s).
+    pytest.param("turek-hron-fsi1-36s", ("time.end=36.0", "metrics.analysis_window=[12.0,36.0]"),
+                 id="36s"),
     pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
                  id="48s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured (docs/runs/turek-hron-fsi1-48s, clean de803bb, from t = 0, 78,769 steps): over "

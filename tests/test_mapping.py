@@ -79,7 +79,8 @@ def interface_load(name: str, dp: float) -> InterfaceLoad:
 def test_load_mapping_conserves_the_resultant(pier, name, dp):
     model, facets = pier
     load = interface_load(name, dp)
-    mapping = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre)
+    mapping = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre,
+                          normals=facets.normals)
     mapped = mapping.map(load)
     assert mapped.force_mismatch_rel < 1e-10
     assert mapped.moment_mismatch_rel < 1e-10
@@ -103,17 +104,78 @@ def test_load_mapping_conserves_the_resultant(pier, name, dp):
                                atol=1e-10 * scale_m)
 
 
+@pytest.mark.parametrize("facing", [False, True], ids=["any", "facing"])
 @pytest.mark.parametrize("dp", [0.005, 0.0125])
 @pytest.mark.parametrize("name", ["uniform", "linear_depth", "cos_theta"])
-def test_mapped_traction_follows_the_analytic_field(pier, name, dp):
+def test_mapped_traction_follows_the_analytic_field(pier, name, dp, facing):
     """Pointwise, the facet tractions are the analytic −p n at the centroids within a few per
-    cent (the linear interpolation of a field that curves with θ, plus the correction)."""
+    cent (the linear interpolation of a field that curves with θ, plus the correction), with
+    or without the facets' normals (on a body this thick they exclude no particle)."""
     _, facets = pier
-    mapped = LoadMapping(facets.centroids, facets.areas).map(interface_load(name, dp))
+    normals = facets.normals if facing else None
+    mapped = LoadMapping(facets.centroids, facets.areas,
+                         normals=normals).map(interface_load(name, dp))
     exact = -pressure_field(name, facets.centroids)[:, None] * facets.normals
     error = np.linalg.norm(mapped.traction - exact, axis=1)
     scale = np.sqrt(np.mean(np.sum(exact**2, axis=1)))
     assert np.sqrt(np.mean(error**2)) / scale < 0.03
+
+
+BAR_LENGTH, BAR_HALF = 0.35, 0.01
+
+
+def thin_bar(along_count: int, across_count: int, deflection: float):
+    """Points on the faces y = ±BAR_HALF of a bar along x from 0 to BAR_LENGTH and on its tip
+    face, ``along_count`` on each face and ``across_count`` on the tip (midpoints of equal
+    parts), with their outward normals and the length each carries; the faces' points moved
+    across by ``deflection`` (x / L)², as a bent bar's particles are."""
+    step, width = BAR_LENGTH / along_count, 2 * BAR_HALF / across_count
+    along = step * (0.5 + np.arange(along_count))
+    across = width * (0.5 + np.arange(across_count)) - BAR_HALF
+    w = deflection * (along / BAR_LENGTH) ** 2
+    zeros = np.zeros_like(along)
+    points = np.concatenate([np.column_stack([along, BAR_HALF + w, zeros]),
+                             np.column_stack([along, -BAR_HALF + w, zeros]),
+                             np.column_stack([np.full_like(across, BAR_LENGTH), across,
+                                              np.zeros_like(across)])])
+    normals = np.zeros_like(points)
+    faces = 2 * along_count
+    normals[:along_count, 1], normals[along_count:faces, 1], normals[faces:, 0] = 1.0, -1.0, 1.0
+    return points, normals, np.concatenate([np.full(faces, step), np.full(across_count, width)])
+
+
+def bar_traction(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """−p n with a pressure of about 45 Pa on each face, linear along it, and 3 (1 − x/L) Pa
+    more on the lower face: a net lift 15 times smaller than each face's load, as on the
+    Turek–Hron bar (docs/runs/turek-hron-fsi1-48s: about 45 Pa, net 1-3 Pa)."""
+    x = points[:, 0]
+    pressure = 45.0 + 20.0 * x + np.where(normals[:, 1] < 0.0, 3.0 * (1.0 - x / BAR_LENGTH), 0.0)
+    pressure = np.where(normals[:, 0] > 0.5, 40.0, pressure)
+    return -pressure[:, None] * normals
+
+
+@pytest.mark.parametrize("neighbours", [4, 8, 12])
+def test_thin_bar_faces_map_apart(neighbours):
+    """A bar 4 particles thick (the Turek–Hron bar at D/20), its particles bent 0.8 mm off the
+    facets: with the facets' normals each face's linear pressure maps onto that face's facets
+    to within 1e-3 of the net load (the interpolation is linear along the face, so exact).
+    Without them the nearest particles of an upper facet include the lower face's, and a
+    linear fit through both gives errors of the order of the net load itself; with the full
+    linear basis that mixing bent the FSI1 bar 9 % too little (the module docstring of
+    coupling.mapping). That failure is asserted too, so that this test tells the two apart."""
+    points, normals, areas = thin_bar(70, 4, 8e-4)  # dp = 5 mm
+    load = InterfaceLoad(t=0.0, dt=0.0, points=points, normals=normals, areas=areas,
+                         traction=bar_traction(points, normals))
+    centroids, facet_normals, facet_areas = thin_bar(71, 3, 0.0)
+    exact = bar_traction(centroids, facet_normals)
+    net_scale = 3.0
+    facing = LoadMapping(centroids, facet_areas, neighbours=neighbours,
+                         normals=facet_normals).map(load)
+    # Not to round-off: the correction restores the particles' moment, whose midpoint sum
+    # differs from the facets' by O(dp²) (x p is quadratic along a face).
+    assert np.abs(facing.traction - exact).max() < 1e-3 * net_scale
+    mixed = LoadMapping(centroids, facet_areas, neighbours=neighbours).map(load)
+    assert np.abs(mixed.traction - exact).max() > 0.1 * net_scale
 
 
 def test_linear_mls_reproduces_linear_fields():
