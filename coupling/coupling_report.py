@@ -360,6 +360,67 @@ def fsi_section(lines, load, missing, rev, runs: Path) -> None:
               "the flow, so a wander there is the fluid's, not the coupling's.", "",
               "| run | mode | bar lift Fy (N/m) | root moment Mz (N m/m) | lift centre (m) |",
               "|---|---|---|---|---|", *bar_rows, ""]
+    fem_reference_lines(lines, runs, rev)
+
+
+#: The two-way runs whose window-mean bar load is set against the finite-element FSI1's
+FEM_COMPARED_RUNS = ("turek-hron-fsi1-48s", "turek-hron-fsi1-36s")
+
+
+def fem_reference_lines(lines, runs: Path, rev) -> None:
+    """The finite-element reference of CFD1 and FSI1 (coupling.turek_hron_reference) against
+    the published values, and the two-way runs' window-mean bar load against its FSI1's."""
+    from coupling.turek_hron_reference import CFD1_REFERENCE
+    from coupling.turek_hron_reference import FSI1_REFERENCE as FEM_FSI1
+
+    path = runs / "turek-hron-fem" / "summary.json"
+    if not path.exists():
+        lines += ["The finite-element reference (docs/runs/turek-hron-fem) is not recorded: "
+                  "`python -m coupling.turek_hron_reference`.", ""]
+        return
+    fem = json.loads(path.read_text())
+
+    def pct(value, ref):
+        return f"{value:.4g} ({100 * (value - ref) / ref:+.1f} %)"
+
+    lines += ["The finite-element reference (`coupling.turek_hron_reference`, "
+              f"docs/runs/turek-hron-fem, {rev(fem)}): the steady flow (Taylor–Hood P2–P1, "
+              "Newton) on the channel with the bar, CFD1 with the bar rigid, FSI1 with the "
+              "case's own bar model (`[structure]`, solved statically) bending the mesh until "
+              "flow and bar agree. The percentages are against Turek & Hron (CFD1: drag 14.29, "
+              "lift 1.119 N/m). For CFD1 the tip columns are the static deflection its bar load "
+              "gives: the one-way runs' reference.", "",
+              "| test | mesh on the body (m) | drag (N/m) | lift (N/m) | bar lift (N/m) | "
+              "bar root moment (N m/m) | tip uy (mm) | tip ux (mm) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for row in fem["cfd1"]:
+        lines.append(f"| CFD1 | {row['body_size_m']:g} | "
+                     f"{pct(row['drag_n_m'], CFD1_REFERENCE['drag'])} | "
+                     f"{pct(row['lift_n_m'], CFD1_REFERENCE['lift'])} | "
+                     f"{row['bar_fy_n_m']:.4f} | {row['bar_root_moment_n']:.5f} | "
+                     f"{row['tip_uy_m'] * 1e3:.4f} | {row['tip_ux_m'] * 1e3:.5f} |")
+    for row in fem["fsi1"]:
+        lines.append(f"| FSI1 | {row['body_size_m']:g} | {pct(row['drag_n_m'], FEM_FSI1['drag'])}"
+                     f" | {pct(row['lift_n_m'], FEM_FSI1['lift'])} | {row['bar_fy_n_m']:.4f} | "
+                     f"{row['bar_root_moment_n']:.5f} | "
+                     f"{pct(row['tip_uy_m'] * 1e3, FEM_FSI1['uy'] * 1e3)} | "
+                     f"{pct(row['tip_ux_m'] * 1e3, FEM_FSI1['ux'] * 1e3)} |")
+    fine = fem["fsi1"][-1]
+    compared = []
+    for name in FEM_COMPARED_RUNS:
+        summary_path = runs / name / "summary.json"
+        if not (runs / name / "structure_base_reaction.csv").exists() or not summary_path.exists():
+            continue
+        summary = json.loads(summary_path.read_text())
+        window = summary["metrics"]["bodies"]["flag"]["analysis_window_s"]
+        (fy, mz), = bar_load_window_means(runs / name, [tuple(window)])
+        compared.append(f"{name} over {window[0]:g}–{window[1]:g} s: bar lift {fy:.4f} N/m "
+                        f"({100 * (fy / fine['bar_fy_n_m'] - 1):+.1f} %), root moment "
+                        f"{mz:.5f} N m/m ({100 * (mz / fine['bar_root_moment_n'] - 1):+.1f} %)")
+    if compared:
+        lines += ["", "The two-way SPH runs' own bar load (base reaction, window means) against "
+                  f"the finest FSI1 row's: {'; '.join(compared)}."]
+    lines.append("")
 
 
 def _bar_load_cells(run: Path, summary: dict) -> str:
