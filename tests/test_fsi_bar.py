@@ -311,7 +311,11 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "uy means is the wander, which the two-sided bar keeps (root moment 0.0455-0.0534 N m/m "
     "in 3 s means over 12-24 s), so the thin-body leak was not its cause. Next: where along "
     "the bar the load exceeds the reference's (root, faces, the tip column, which stays "
-    "one-sided), and both bars at D/30."))),
+    "one-sided), and both bars at D/30. Found later (33730b9): the load mapping of this "
+    "run's code misplaced the bar's load along it, with the resultant and moment kept (a "
+    "static bias of -9 % in uy on the [48s] run's mean load; see [48s]); this run's "
+    "body-surface frames (format 1, without the inner particles' share) cannot be "
+    "re-mapped, so its own bias is not known."))),
     # Set before the run (the case's scheme, from t = 0 at the commit that adds this row): the
     # [24s] row misses by 0.6 % with a standard error of 10.6 % of the reference, so its window
     # is too short to rank the scheme against the target. The 3 s means of that run's uy over
@@ -362,14 +366,23 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "reference, on 22.5 independent samples); the twelve 3 s means (0.35-1.13 mm, std 0.20 "
     "mm) give 0.058 mm. So the reference lies 1.5 such errors above the mean: the longer "
     "window did not bring uy to it, and a bias of about 10 % below the reference is now "
-    "likelier than the wander alone (over 3-48 s uy is 0.762 mm, -7.1 %). Suspected cause, "
-    "not settled: the one-sided bar's load deficit (its four rows carry 95 % of the pressure "
-    "difference, tests/test_two_sided.py, which would account for about 5 of the 12 %), "
-    "while the fluid's total lift is within 0.6 %; but the two-sided bar, which carries all "
-    "of it and whose own lift is about 7 % higher, gave uy +16 % over 12-24 s (test "
-    "[two-sided-24s]), a gap between the two bars larger than their loads' difference. The "
-    "bar's own root moment over 12-48 s wanders in 3 s means from 0.031 to 0.052 N m/m. "
-    "Next: the two-sided bar over 12-48 s, and where along the bar the load falls short."))),
+    "likelier than the wander alone (over 3-48 s uy is 0.762 mm, -7.1 %). Cause, found after "
+    "the run (33730b9): the coupling's load mapping, not the fluid's load. The run's mean "
+    "load on the bar over 12-48 s (its body-surface frames) is within 2 % of the "
+    "finite-element FSI1 reference's on each of its first four 5 cm strips from the root "
+    "(the next two carry +34 % and +26 %, the last, with the tip, 5 % of it), and its bar "
+    "lift and root moment are +2.5 % and +4.8 % of that reference's (coupling."
+    "turek_hron_reference, whose FSI1, with the case's own bar model, gives uy +2.1 %, lift "
+    "-1.7 %); applied where the particles are, that load bends the bar statically to 0.833 "
+    "mm, but mapped as this run mapped it (the nearest 12 particles of a facet, from both "
+    "faces, and a linear basis across the bar's thickness fixed by the particles' deflection "
+    "of 1e-4 of the support) to 0.754 mm, 9 % less with the resultant and its moment "
+    "preserved: most of the 12 %. The mapping now uses only the particles facing a facet's "
+    "way and leaves out directions of no spread (0.826 mm; tests/test_mapping.py::"
+    "test_thin_bar_faces_map_apart, tests/test_turek_hron_reference.py). The one-sided "
+    "bar's 95 % of the pressure difference (tests/test_two_sided.py) is not short on the "
+    "strips. Kept as this row's record of the old mapping; the [36s] row is the run with the "
+    "fix."))),
     pytest.param("turek-hron-fsi1-24s", ("time.end=24.0", "metrics.analysis_window=[12.0,24.0]"),
                  id="24s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured: the case's run continued to 24 s (resumed at f3877cd; 2767 s in all) and "
@@ -415,7 +428,11 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "0.0131. So neither the inflow buffer's nearness nor the walls nor the density diffusion "
     "cause it. Next: windows of several near-face residence times (the 3-24 s mean uy is "
     "-0.8 %), and the near-face noise against D/dp (D/30-D/40 at the bar with its thin-body "
-    "wall treatment)."))),
+    "wall treatment). Found later (33730b9): the load mapping of this "
+    "run's code misplaced the bar's load along it, with the resultant and moment kept (a "
+    "static bias of -9 % in uy on the [48s] run's mean load; see [48s]); this run's "
+    "body-surface frames (format 1, without the inner particles' share) cannot be "
+    "re-mapped, so its own bias is not known."))),
 ])
 def test_fsi1_production_matches_turek_hron(name, sets):
     """Tip uy, drag and lift within 10 % of Turek & Hron (2006) FSI1 (docs/validation.md).
@@ -489,7 +506,12 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
         "and 0.167 mm: coupling.force_analysis.window_mean_uncertainty). The rigid bar's own "
         "load wanders too (root moment 0.0704, 0.0856 and "
         "0.0473 N m/m over 3-6, 6-9 and 9-12 s; docs/validation.md, the bar-load table), so "
-        "the one-way tip follows the fluid's wander. Next: a longer run and window."))),
+        "the one-way tip follows the fluid's wander. Next: a longer run and window. Found "
+        "later (33730b9): the load mapping of both runs' code misplaced the bar's load along it "
+        "with the resultant and moment kept (a static bias of -9 % in uy on the [48s] run's "
+        "mean load, tests/test_fsi_bar.py); these runs' frames (format 1) cannot be re-mapped, "
+        "so their own biases are not known, and the one-way run's structure can be re-solved "
+        "only from a new fluid run (its interface history was not kept)."))),
     pytest.param("-two-sided", ("bodies.flag.two_sided=true",), id="two-sided"),
     pytest.param("-cubic", FIRST_SCHEME, id="cubic", marks=pytest.mark.xfail(strict=True, reason=(
         "The first scheme, measured at D/20 (code of d86c8aa): one-way tip uy 0.670 mm < "
