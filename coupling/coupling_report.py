@@ -371,7 +371,6 @@ def fem_reference_lines(lines, runs: Path, rev) -> None:
     """The finite-element reference of CFD1 and FSI1 (coupling.turek_hron_reference) against
     the published values, and the two-way runs' window-mean bar load against its FSI1's."""
     from coupling.turek_hron_reference import CFD1_REFERENCE
-    from coupling.turek_hron_reference import FSI1_REFERENCE as FEM_FSI1
 
     path = runs / "turek-hron-fem" / "summary.json"
     if not path.exists():
@@ -383,13 +382,15 @@ def fem_reference_lines(lines, runs: Path, rev) -> None:
     def pct(value, ref):
         return f"{value:.4g} ({100 * (value - ref) / ref:+.1f} %)"
 
+    ref = FSI1_REFERENCE
     lines += ["The finite-element reference (`coupling.turek_hron_reference`, "
               f"docs/runs/turek-hron-fem, {rev(fem)}): the steady flow (Taylor–Hood P2–P1, "
               "Newton) on the channel with the bar, CFD1 with the bar rigid, FSI1 with the "
               "case's own bar model (`[structure]`, solved statically) bending the mesh until "
-              "flow and bar agree. The percentages are against Turek & Hron (CFD1: drag 14.29, "
-              "lift 1.119 N/m). For CFD1 the tip columns are the static deflection its bar load "
-              "gives: the one-way runs' reference.", "",
+              "flow and bar agree. The percentages are against Turek & Hron (CFD1: drag "
+              f"{CFD1_REFERENCE['drag']}, lift {CFD1_REFERENCE['lift']} N/m). For CFD1 the "
+              "tip columns are the static deflection its bar load gives: the one-way runs' "
+              "reference.", "",
               "| test | mesh on the body (m) | drag (N/m) | lift (N/m) | bar lift (N/m) | "
               "bar root moment (N m/m) | tip uy (mm) | tip ux (mm) |",
               "|---|---|---|---|---|---|---|---|"]
@@ -400,11 +401,11 @@ def fem_reference_lines(lines, runs: Path, rev) -> None:
                      f"{row['bar_fy_n_m']:.4f} | {row['bar_root_moment_n']:.5f} | "
                      f"{row['tip_uy_m'] * 1e3:.4f} | {row['tip_ux_m'] * 1e3:.5f} |")
     for row in fem["fsi1"]:
-        lines.append(f"| FSI1 | {row['body_size_m']:g} | {pct(row['drag_n_m'], FEM_FSI1['drag'])}"
-                     f" | {pct(row['lift_n_m'], FEM_FSI1['lift'])} | {row['bar_fy_n_m']:.4f} | "
+        lines.append(f"| FSI1 | {row['body_size_m']:g} | {pct(row['drag_n_m'], ref['drag'])} | "
+                     f"{pct(row['lift_n_m'], ref['lift'])} | {row['bar_fy_n_m']:.4f} | "
                      f"{row['bar_root_moment_n']:.5f} | "
-                     f"{pct(row['tip_uy_m'] * 1e3, FEM_FSI1['uy'] * 1e3)} | "
-                     f"{pct(row['tip_ux_m'] * 1e3, FEM_FSI1['ux'] * 1e3)} |")
+                     f"{pct(row['tip_uy_m'] * 1e3, ref['uy'] * 1e3)} | "
+                     f"{pct(row['tip_ux_m'] * 1e3, ref['ux'] * 1e3)} |")
     fine = fem["fsi1"][-1]
     compared = []
     for name in FEM_COMPARED_RUNS:
@@ -420,7 +421,58 @@ def fem_reference_lines(lines, runs: Path, rev) -> None:
     if compared:
         lines += ["", "The two-way SPH runs' own bar load (base reaction, window means) against "
                   f"the finest FSI1 row's: {'; '.join(compared)}."]
+    strip_lines(lines, runs, fem)
     lines.append("")
+
+
+#: The strips of the bar-load comparison: every 5 cm from the root, the last with the tip face
+COMPARISON_STRIP = 0.05
+
+
+def strip_lines(lines, runs: Path, fem: dict) -> None:
+    """The bar's lift per 5 cm strip: the finest FSI1 row's against each compared run's mean
+    body-surface frame over its window (frames of format 2 only, whose per-particle force
+    carries the inner particles' share)."""
+    import h5py
+
+    edges = np.asarray(fem["parameters"]["strip_edges"])
+    root = edges[0]
+    bounds = np.append(root + COMPARISON_STRIP * np.arange(round(
+        (edges[-1] - root) / COMPARISON_STRIP)), edges[-1])
+    fine = np.asarray(fem["fsi1"][-1]["bar_strip_force_n_m"])
+    middle = 0.5 * (edges[:-1] + edges[1:])
+    reference = np.array([fine[(middle >= a) & (middle < b)][:, [1, 3]].sum()
+                          for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+    rows = []
+    for name in FEM_COMPARED_RUNS:
+        path, summary_path = runs / name / "body_surface_flag.h5", runs / name / "summary.json"
+        if not (path.exists() and summary_path.exists()):
+            continue
+        t0, t1 = json.loads(summary_path.read_text())["metrics"]["bodies"]["flag"][
+            "analysis_window_s"]
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format_version", 1) < 2:
+                continue
+            frames = [f["frames"][k] for k in f["frames"]
+                      if t0 - 1e-6 <= f["frames"][k].attrs["time"] <= t1 + 1e-6]
+            sums = [[frame["force"][:, 1][(x >= a) & (x < b)].sum()
+                     for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+                    for frame in frames
+                    for x in [frame["particle_position"][:, 0]]]
+        mean = np.mean(sums, axis=0)
+        rows.append(f"| {name} ({len(frames)} frames, {t0:g}–{t1:g} s) | "
+                    + " | ".join(f"{m:.4f} ({m / r:.2f})" for m, r in
+                                 zip(mean, reference, strict=True)) + " |")
+    if not rows:
+        return
+    header = " | ".join(f"{a - root:.2f}–{b - root:.2f}" for a, b in zip(bounds[:-1], bounds[1:],
+                                                                         strict=True))
+    lines += ["", "The bar's lift (N/m) per strip, in m from its root (the last with the tip "
+              "face): the finest FSI1 row's, and the two-way runs' mean body-surface frame over "
+              "their window (in brackets, the ratio to the reference's).", "",
+              f"| | {header} |", "|---" * (len(reference) + 1) + "|",
+              "| finite-element FSI1 | " + " | ".join(f"{r:.4f}" for r in reference) + " |",
+              *rows]
 
 
 def _bar_load_cells(run: Path, summary: dict) -> str:

@@ -12,8 +12,11 @@ basis and Wendland C2 weights over the k nearest source points (Liu & Gu 2005, c
           \phi_j(x) = p(x)^T A(x)^{-1} w_j(x)\, p(x_j), \qquad
           A(x) = \sum_j w_j(x)\, p(x_j)\, p(x_j)^T ,
 
-with p(x) = [1, x − x_0] about the evaluation point, so p(x_0) = e_1. Any linear field is
-reproduced exactly wherever A is invertible (the neighbours span the dimension).
+with p(x) = [1, (x − x̄)/s] about the neighbours' weighted centre x̄ (s the support), so that
+the constant and the linear parts are orthogonal. Any linear field is reproduced exactly
+wherever A is invertible (the neighbours span the dimension); for loads, directions in which
+the neighbours barely spread are left out (:data:`SPREAD_CUTOFF`), so a field linear along the
+surface is reproduced there.
 
 Loads (:class:`LoadMapping`): the traction is interpolated from the particles to the facet
 centroids, which gives a smooth field on any mesh (finer or coarser than the particles), and
@@ -31,9 +34,10 @@ Turek–Hron bar, 4 particles across) mixes its faces: the nearest particles of 
 upper face include the lower face's, whose traction points the other way, and the correction
 then restores the resultant with a distribution that is not the fluid's. Measured on the FSI1
 bar's mean SPH load (docs/runs/turek-hron-fsi1-48s, 12-48 s): its static tip deflection is
-0.833 mm with the load applied where the particles are, 0.754 mm mapped without the normals
-(12 neighbours; -0.60 mm with 8), and 0.82 mm with them and the cut-off of
-:data:`SPREAD_CUTOFF` (tests/test_mapping.py).
+0.833 mm with the load applied where the particles are, 0.754 mm mapped as before 33730b9 (any
+particle, the full linear basis about the facet: 12 neighbours; -0.60 mm with 8, where the
+faces hardly mix, so the basis was the larger fault), and 0.826 mm now
+(tests/test_turek_hron_reference.py::test_fsi1_sph_load_maps_without_losing_the_tip_deflection).
 """
 
 from __future__ import annotations
@@ -63,11 +67,17 @@ class LinearMLS:
         Source points per target (at least dim + 1; clipped to K).
     dim:
         Dimensions spanned by the points (2 for a 2D fluid: z is ignored).
+    source_normals, target_normals:
+        (K, 3) and (N, 3) unit normals: each target then uses only the source points facing
+        its way (:data:`FACING_COSINE`), fewer than ``neighbours`` where fewer face it.
+    rcond:
+        pinv's relative cut-off on each moment matrix: 1e-12 keeps every direction (exact for
+        linear fields, as the motion mapping needs); loads use :data:`SPREAD_CUTOFF`.
     """
 
     def __init__(self, source: np.ndarray, target: np.ndarray, neighbours: int = 12,
                  dim: int = 3, source_normals: np.ndarray | None = None,
-                 target_normals: np.ndarray | None = None) -> None:
+                 target_normals: np.ndarray | None = None, rcond: float = 1e-12) -> None:
         source = np.asarray(source, dtype=float)[:, :dim]
         target = np.asarray(target, dtype=float)[:, :dim]
         k = min(neighbours, source.shape[0])
@@ -82,7 +92,8 @@ class LinearMLS:
         else:
             distance, index, facing = _facing_neighbours(source, target, k, source_normals,
                                                          target_normals)
-        support = 1.5 * np.max(np.where(facing, distance, 0.0), axis=1, keepdims=True) + 1e-300
+        reach = np.max(np.where(facing, distance, 0.0), axis=1, keepdims=True)
+        support = 1.5 * np.maximum(reach, 1e-12 * (distance.max() + 1e-300))
         weight = wendland_c2(distance / support) * facing
         # About the neighbours' weighted centre, so that the constant and the linear parts are
         # orthogonal and a direction left out (SPREAD_CUTOFF) takes nothing from the constant;
@@ -94,7 +105,7 @@ class LinearMLS:
         at_target = np.concatenate([np.ones((len(target), 1)), (target - centre) / support],
                                    axis=1)
         moment = np.einsum("nk,nki,nkj->nij", weight, basis, basis)
-        inverse = np.linalg.pinv(moment, rcond=SPREAD_CUTOFF)
+        inverse = np.linalg.pinv(moment, rcond=rcond)
         self.index = index
         self.coefficient = np.einsum("ni,nij,nk,nkj->nk", at_target, inverse, weight, basis)
         self.num_source = source.shape[0]
@@ -107,12 +118,15 @@ class LinearMLS:
         return np.einsum("nk,nk...->n...", self.coefficient, values[self.index])
 
 
-#: The linear basis leaves out the directions in which a target's neighbours spread by less
-#: than about 1 % of the support: pinv's relative cut-off on the moment matrix, whose
-#: eigenvalues scale with the spread squared. Kept, a direction of almost no spread (the
-#: particles of one face of a thin bar, bent by 1e-4 of the support off the facets) fixes a
-#: gradient from that noise and amplifies it without bound as the spread vanishes; a
-#: cylinder's curvature across 12 neighbours (about 10 % of the support) is kept.
+#: For loads, the linear basis leaves out the directions in which a target's neighbours
+#: spread by less than about 1 % of the support: pinv's relative cut-off on the moment matrix,
+#: whose eigenvalues scale with the spread squared. Kept, a direction of almost no spread (one
+#: face of a thin bar, whose particles' bend spreads them across by about 1e-3 of the support
+#: within a neighbourhood) fixes a gradient from noise and amplifies it without bound as the
+#: spread vanishes. It is a switch: a 3D cylinder's radial spread across 12 neighbours (its
+#: standard deviation about 2 % of the support at D/20, 1 % at D/40) sits near it at D/40,
+#: where the radial gradient may drop in or out; with the centred basis that changes the
+#: value only by that gradient times the facet's small radial offset from the centre.
 SPREAD_CUTOFF = 1e-4
 #: A source point faces a target's way when their unit normals' dot product is at least this
 FACING_COSINE = 0.5
@@ -216,7 +230,8 @@ class LoadMapping:
                 np.allclose(self._operator_points, points, rtol=0.0, atol=1e-12)):
             facing = {} if self.normals is None else {"source_normals": load.normals,
                                                       "target_normals": self.normals}
-            self._operator = LinearMLS(points, self.centroids, self.neighbours, **facing)
+            self._operator = LinearMLS(points, self.centroids, self.neighbours,
+                                       rcond=SPREAD_CUTOFF, **facing)
             self._operator_points = points.copy()
         return self._operator
 

@@ -27,7 +27,7 @@ squared in the tip deflection). The deflection the flow sees is the bar's middle
 across the flow; its slope is below 1 % here, so the faces' tilt is neglected.
 
 ``python -m coupling.turek_hron_reference [OUT]`` writes ``OUT/summary.json`` (default
-``docs/runs/turek-hron-fem``), about 10 minutes on one core.
+``docs/runs/turek-hron-fem``), about 2 minutes on one core.
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.coupling_report import FSI1_REFERENCE
 from coupling.output import provenance
 
 REPO = Path(__file__).resolve().parents[1]
@@ -53,7 +54,6 @@ DENSITY = 1000.0
 MEAN_SPEED = 0.2
 #: Published (Turek & Hron 2006): CFD1, the rigid bar, and FSI1
 CFD1_REFERENCE = {"drag": 14.29, "lift": 1.119}
-FSI1_REFERENCE = {"uy": 0.8209e-3, "ux": 0.0227e-3, "drag": 14.295, "lift": 0.7638}
 #: (body_size, far_size) in m: D/20 to D/80 on the body
 CFD1_LEVELS = ((0.005, 0.03), (0.0025, 0.02), (0.00125, 0.015))
 FSI1_LEVELS = ((0.005, 0.03), (0.0025, 0.02))
@@ -160,10 +160,10 @@ def elastic_bar(scratch: Path, level: tuple[float, float], bar: BarModel, *,
     """FSI1's steady state on one mesh: the flow on the bent bar and the bar under that flow's
     load, iterated until the tip's uy changes by less than ``tolerance`` of itself.
 
-    The iteration map's slope is about -2 (bending the bar up lowers its lift more than
-    steeply), so the plain fixed point diverges; Aitken's relaxation (Küttler & Wall 2008)
-    ω_{k+1} = -ω_k r_k·(r_{k+1} - r_k) / |r_{k+1} - r_k|², r the residual of the middle
-    line's uy, from ``relaxation``, converges in a few iterations."""
+    The iteration map's secant slope is about -0.9 (bending the bar up lowers its lift), so
+    the plain fixed point oscillates and converges slowly; Aitken's relaxation (Küttler &
+    Wall 2008) ω_{k+1} = -ω_k r_k·(r_{k+1} - r_k) / |r_{k+1} - r_k|², r the residual of the
+    middle line's uy, from ``relaxation``, converges in about six iterations."""
     xs = bar_root()[0] + bar.stations
     msh = bar_mesh(scratch, level)
     shape = np.zeros((CENTRELINE_SAMPLES, 3))

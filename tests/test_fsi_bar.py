@@ -348,7 +348,10 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # N/m (the load on the cylinder is unchanged); lift 0.70-0.76 N/m, lower than [48s]'s
     # 0.759 because the bar bends more (the finite-element FSI1 reference falls by 0.44 N/m
     # per mm of tip uy: coupling.turek_hron_reference). About 71 min alone (the [48s] run
-    # stepped at about 6.4e5 particle-steps/s).
+    # stepped at about 6.4e5 particle-steps/s). Arithmetic corrected after a review, the run
+    # about 30 % done, no result seen: 0.066 mm x sqrt(36/24) is 0.081 mm, not 0.075, so two
+    # errors span 0.63-0.95 mm and the chance of a pass is nearer two in three; the range
+    # judged is the one set above.
     pytest.param("turek-hron-fsi1-36s", ("time.end=36.0", "metrics.analysis_window=[12.0,36.0]"),
                  id="36s"),
     pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
@@ -370,16 +373,18 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     "the run (33730b9): the coupling's load mapping, not the fluid's load. The run's mean "
     "load on the bar over 12-48 s (its body-surface frames) is within 2 % of the "
     "finite-element FSI1 reference's on each of its first four 5 cm strips from the root "
-    "(the next two carry +34 % and +26 %, the last, with the tip, 5 % of it), and its bar "
+    "(the next two carry +34 % and +26 %, the last, 0.30 m to the tip face, 5 % of the "
+    "reference's; docs/validation.md), and its bar "
     "lift and root moment are +2.5 % and +4.8 % of that reference's (coupling."
     "turek_hron_reference, whose FSI1, with the case's own bar model, gives uy +2.1 %, lift "
     "-1.7 %); applied where the particles are, that load bends the bar statically to 0.833 "
     "mm, but mapped as this run mapped it (the nearest 12 particles of a facet, from both "
-    "faces, and a linear basis across the bar's thickness fixed by the particles' deflection "
-    "of 1e-4 of the support) to 0.754 mm, 9 % less with the resultant and its moment "
-    "preserved: most of the 12 %. The mapping now uses only the particles facing a facet's "
-    "way and leaves out directions of no spread (0.826 mm; tests/test_mapping.py::"
-    "test_thin_bar_faces_map_apart, tests/test_turek_hron_reference.py). The one-sided "
+    "faces, and a linear basis across the bar's thickness fixed by the particles' spread "
+    "from their bend, about 1e-3 of the support) to 0.754 mm, 9 % less with the resultant "
+    "and its moment preserved: most of the 12 %. The mapping now uses only the particles "
+    "facing a facet's way and leaves out directions of no spread (0.826 mm; "
+    "tests/test_turek_hron_reference.py::"
+    "test_fsi1_sph_load_maps_without_losing_the_tip_deflection). The one-sided "
     "bar's 95 % of the pressure difference (tests/test_two_sided.py) is not short on the "
     "strips. Kept as this row's record of the old mapping; the [36s] row is the run with the "
     "fix."))),

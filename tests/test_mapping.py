@@ -104,17 +104,18 @@ def test_load_mapping_conserves_the_resultant(pier, name, dp):
                                atol=1e-10 * scale_m)
 
 
-@pytest.mark.parametrize("facing", [False, True], ids=["any", "facing"])
 @pytest.mark.parametrize("dp", [0.005, 0.0125])
 @pytest.mark.parametrize("name", ["uniform", "linear_depth", "cos_theta"])
-def test_mapped_traction_follows_the_analytic_field(pier, name, dp, facing):
+def test_mapped_traction_follows_the_analytic_field(pier, name, dp):
     """Pointwise, the facet tractions are the analytic −p n at the centroids within a few per
-    cent (the linear interpolation of a field that curves with θ, plus the correction), with
-    or without the facets' normals (on a body this thick they exclude no particle)."""
+    cent (the linear interpolation of a field that curves with θ, plus the correction). On a
+    body this thick the facets' normals exclude no particle: the same tractions without them."""
     _, facets = pier
-    normals = facets.normals if facing else None
-    mapped = LoadMapping(facets.centroids, facets.areas,
-                         normals=normals).map(interface_load(name, dp))
+    load = interface_load(name, dp)
+    mapped = LoadMapping(facets.centroids, facets.areas, normals=facets.normals).map(load)
+    anywhere = LoadMapping(facets.centroids, facets.areas).map(load)
+    np.testing.assert_allclose(mapped.traction, anywhere.traction, rtol=0.0,
+                               atol=1e-12 * np.abs(anywhere.traction).max())
     exact = -pressure_field(name, facets.centroids)[:, None] * facets.normals
     error = np.linalg.norm(mapped.traction - exact, axis=1)
     scale = np.sqrt(np.mean(np.sum(exact**2, axis=1)))
@@ -174,8 +175,30 @@ def test_thin_bar_faces_map_apart(neighbours):
     # Not to round-off: the correction restores the particles' moment, whose midpoint sum
     # differs from the facets' by O(dp²) (x p is quadratic along a face).
     assert np.abs(facing.traction - exact).max() < 1e-3 * net_scale
-    mixed = LoadMapping(centroids, facet_areas, neighbours=neighbours).map(load)
-    assert np.abs(mixed.traction - exact).max() > 0.1 * net_scale
+    if neighbours >= 12:
+        # Away from the tip, where only 12 or more neighbours reach the other face.
+        faces = (facet_normals[:, 0] == 0.0) & (centroids[:, 0] < BAR_LENGTH - 0.05)
+        mixed = LoadMapping(centroids, facet_areas, neighbours=neighbours).map(load)
+        assert np.abs(mixed.traction - exact)[faces].max() > 0.1 * net_scale
+
+
+def test_linear_mls_leaves_out_a_direction_of_no_spread():
+    """Source points along a line, spread across it by 1e-4 of their spacing, carrying a field
+    linear along it plus a noise of 1e-3: at targets 2 % of the support off the line the
+    load interpolation (SPREAD_CUTOFF) stays within the noise, where the full basis fits a
+    gradient across the line from the noise (errors of order noise / spread x offset)."""
+    from coupling.mapping import SPREAD_CUTOFF
+
+    rng = np.random.default_rng(7)
+    along = np.arange(200) * 0.005
+    source = np.column_stack([along, 5e-7 * rng.standard_normal(200), np.zeros(200)])
+    values = 3.0 * along + 1e-3 * rng.standard_normal(200)
+    target = np.column_stack([along[20:180:7] + 0.0013, np.full(23, 8e-4), np.zeros(23)])
+    exact = 3.0 * target[:, 0]
+    cut = LinearMLS(source, target, 12, rcond=SPREAD_CUTOFF)(values)
+    full = LinearMLS(source, target, 12)(values)
+    assert np.abs(cut - exact).max() < 3e-3
+    assert np.abs(full - exact).max() > 0.1
 
 
 def test_linear_mls_reproduces_linear_fields():

@@ -79,10 +79,13 @@ def test_fsi1_elastic_bar_matches_turek_hron(bar_model):
     """FSI1 at D/20 on the body: the flow on the bar bent by the case's bar model under that
     flow's load, to the fixed point (Aitken-relaxed; 6 iterations). Measured: tip uy 0.8231 mm
     (+0.27 %), ux 0.02346 mm (+3.4 %), drag 14.287 N/m (-0.06 %), lift 0.7513 N/m (-1.6 %)
-    against 0.8209 mm, 0.0227 mm, 14.295 and 0.7638 N/m. So the case's bar model, given the
-    flow's load, bends as Turek & Hron's did: the structure and the load's path into it are
-    not what keeps the SPH runs' uy off the reference."""
-    from coupling.turek_hron_reference import FSI1_LEVELS, FSI1_REFERENCE, elastic_bar
+    against 0.8209 mm, 0.0227 mm, 14.295 and 0.7638 N/m; at D/40 uy is +2.1 % (the bar's
+    CFD1 load rises 1.4 % from D/20 to D/40, so the D/20 agreement is partly the coarse
+    mesh's). So the case's bar model, given the flow's load, bends as Turek & Hron's did to
+    about 2 %: the structure and the load's path into it are not what kept the SPH runs' uy
+    12 % off the reference."""
+    from coupling.coupling_report import FSI1_REFERENCE
+    from coupling.turek_hron_reference import FSI1_LEVELS, elastic_bar
 
     bar, scratch = bar_model
     row = elastic_bar(scratch, FSI1_LEVELS[0], bar)
@@ -136,7 +139,7 @@ def test_fsi1_sph_load_maps_without_losing_the_tip_deflection(bar_model):
 
 def turek_hron_reference() -> dict:
     """The recorded reference (docs/runs/turek-hron-fem) where runs are reused, else a fresh
-    one written there (about five minutes)."""
+    one written there (about two minutes)."""
     from coupling.turek_hron_reference import DEFAULT_OUT
     from coupling.turek_hron_reference import turek_hron_reference as compute
 
@@ -152,7 +155,8 @@ def test_turek_hron_reference_converges_and_matches():
     of each within the tolerances above of the published values, and CFD1's bar root moment
     moving by under 1 % over the last refinement, so that the bar's load is a reference for
     the SPH runs' base reaction (docs/validation.md)."""
-    from coupling.turek_hron_reference import CFD1_REFERENCE, FSI1_REFERENCE
+    from coupling.coupling_report import FSI1_REFERENCE
+    from coupling.turek_hron_reference import CFD1_REFERENCE
 
     reference = turek_hron_reference()
     cfd1, fsi1 = reference["cfd1"][-1], reference["fsi1"][-1]
