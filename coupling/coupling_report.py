@@ -363,8 +363,10 @@ def fsi_section(lines, load, missing, rev, runs: Path) -> None:
     fem_reference_lines(lines, runs, rev)
 
 
-#: The two-way runs whose window-mean bar load is set against the finite-element FSI1's
-FEM_COMPARED_RUNS = ("turek-hron-fsi1-48s", "turek-hron-fsi1-36s")
+#: The runs whose window-mean bar load is set against the finite-element reference's: the
+#: one-way ones (the bar rigid) against CFD1's, the two-way ones against FSI1's
+FEM_COMPARED_RUNS = {"turek-hron-fsi1-oneway": "cfd1", "turek-hron-fsi1-oneway-two-sided": "cfd1",
+                     "turek-hron-fsi1-48s": "fsi1", "turek-hron-fsi1-36s": "fsi1"}
 
 
 def fem_reference_lines(lines, runs: Path, rev) -> None:
@@ -406,21 +408,23 @@ def fem_reference_lines(lines, runs: Path, rev) -> None:
                      f"{row['bar_root_moment_n']:.5f} | "
                      f"{pct(row['tip_uy_m'] * 1e3, ref['uy'] * 1e3)} | "
                      f"{pct(row['tip_ux_m'] * 1e3, ref['ux'] * 1e3)} |")
-    fine = fem["fsi1"][-1]
     compared = []
-    for name in FEM_COMPARED_RUNS:
+    for name, test in FEM_COMPARED_RUNS.items():
+        fine = fem[test][-1]
         summary_path = runs / name / "summary.json"
         if not (runs / name / "structure_base_reaction.csv").exists() or not summary_path.exists():
             continue
         summary = json.loads(summary_path.read_text())
         window = summary["metrics"]["bodies"]["flag"]["analysis_window_s"]
         (fy, mz), = bar_load_window_means(runs / name, [tuple(window)])
-        compared.append(f"{name} over {window[0]:g}–{window[1]:g} s: bar lift {fy:.4f} N/m "
+        compared.append(f"{name} ({test.upper()}) over {window[0]:g}–{window[1]:g} s: bar "
+                        f"lift {fy:.4f} N/m "
                         f"({100 * (fy / fine['bar_fy_n_m'] - 1):+.1f} %), root moment "
                         f"{mz:.5f} N m/m ({100 * (mz / fine['bar_root_moment_n'] - 1):+.1f} %)")
     if compared:
-        lines += ["", "The two-way SPH runs' own bar load (base reaction, window means) against "
-                  f"the finest FSI1 row's: {'; '.join(compared)}."]
+        lines += ["", "The SPH runs' own bar load (base reaction, window means) against the "
+                  "finest row's of the test they stand for (one-way: the rigid bar, CFD1; "
+                  f"two-way: FSI1): {'; '.join(compared)}."]
     strip_lines(lines, runs, fem)
     lines.append("")
 
@@ -444,7 +448,7 @@ def strip_lines(lines, runs: Path, fem: dict) -> None:
     reference = np.array([fine[(middle >= a) & (middle < b)][:, [1, 3]].sum()
                           for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
     rows = []
-    for name in FEM_COMPARED_RUNS:
+    for name in (name for name, test in FEM_COMPARED_RUNS.items() if test == "fsi1"):
         path, summary_path = runs / name / "body_surface_flag.h5", runs / name / "summary.json"
         if not (path.exists() and summary_path.exists()):
             continue
