@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -128,3 +129,12 @@ def assert_same_checkpoint(first: Path, second: Path) -> tuple[dict, dict]:
 @pytest.fixture
 def run_cli():
     return sphfsi
+
+
+def recorded_reference(out_dir: Path, compute) -> dict:
+    """A finite-element reference's ``out_dir/summary.json`` where runs are reused
+    (SPHFSI_REUSE_RUNS 1 or only) and it is recorded, else ``compute(out_dir)``, which writes it."""
+    path = Path(out_dir) / "summary.json"
+    if os.environ.get(REUSE_RUNS_ENV, "0") in ("1", "only") and path.exists():
+        return json.loads(path.read_text())
+    return compute(out_dir)

@@ -3,13 +3,10 @@ SPH runs' pressure and viscous parts of cD judged against its split."""
 
 from __future__ import annotations
 
-import json
-import os
-
 import numpy as np
 import pytest
 
-from tests.conftest import REUSE_RUNS_ENV
+from tests.conftest import recorded_reference
 
 #: Schäfer & Turek (1996), case 2D-1, the bounds their benchmark set (../shared/references:
 #: cD and cL); the pressure difference across the cylinder, p(0.15, 0.2) - p(0.25, 0.2), is
@@ -85,10 +82,7 @@ def fem_reference() -> dict:
     one written there (about two minutes)."""
     from coupling.fem_reference import DEFAULT_OUT, dfg_reference
 
-    path = DEFAULT_OUT / "summary.json"
-    if os.environ.get(REUSE_RUNS_ENV, "0") in ("1", "only") and path.exists():
-        return json.loads(path.read_text())
-    return dfg_reference(DEFAULT_OUT)
+    return recorded_reference(DEFAULT_OUT, dfg_reference)
 
 
 @pytest.mark.validate

@@ -5,15 +5,13 @@ the coupling maps it, against that load applied where the particles are."""
 
 from __future__ import annotations
 
-import json
-import os
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.conftest import REPO, REUSE_RUNS_ENV
+from tests.conftest import REPO, recorded_reference
 
 #: The tolerances on the published values. Set after the D/20 mesh's values were seen
 #: (docstrings): the finite-element flow is within 0.5 % on drag and lift for CFD1, and FSI1
@@ -140,13 +138,9 @@ def test_fsi1_sph_load_maps_without_losing_the_tip_deflection(bar_model):
 def turek_hron_reference() -> dict:
     """The recorded reference (docs/runs/turek-hron-fem) where runs are reused, else a fresh
     one written there (about two minutes)."""
-    from coupling.turek_hron_reference import DEFAULT_OUT
-    from coupling.turek_hron_reference import turek_hron_reference as compute
+    from coupling.turek_hron_reference import DEFAULT_OUT, turek_hron_reference
 
-    path = DEFAULT_OUT / "summary.json"
-    if os.environ.get(REUSE_RUNS_ENV, "0") in ("1", "only") and path.exists():
-        return json.loads(path.read_text())
-    return compute(DEFAULT_OUT)
+    return recorded_reference(DEFAULT_OUT, turek_hron_reference)
 
 
 @pytest.mark.validate
