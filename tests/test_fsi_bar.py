@@ -483,11 +483,29 @@ def fsi1_one_and_two_way(suffix: str, sets: tuple[str, ...]) -> tuple[dict, dict
     return one, fsi1_values(json.loads(path.read_text()))
 
 
+#: The one-way run set against the [36s] two-way run: the case's scheme with the fixed
+#: mapping (coupling.mapping), from t = 0 to 36 s, averaged over 12-36 s.
+#:
+#: Predicted before the run (the commit that adds it; the earlier one-way runs, old mapping,
+#: over 3-12 s: the rigid bar's lift -4.9 % and root moment -6.8 % of the finite-element
+#: CFD1's, with 3 s means of the moment 0.070, 0.086 and 0.047 N m/m, so a wander of about
+#: 25 % per 3 s window and a standard error of about 8 % on a 24 s mean): bar lift
+#: 0.58-0.68 N/m, root moment 0.062-0.078 N m/m, tip uy 1.30-1.70 mm (the mean of a linear
+#: bar's dynamic response is its static response to the mean load, 1.584 mm for CFD1's,
+#: scaled by the moment's ratio; the mapping no longer loses about 9 % of it); all three
+#: within 10 % of the rigid bar's reference with about a one-in-two chance, the moment being
+#: the likeliest to miss. The one-way uy above the two-way 0.800 mm and the one-way whole-body
+#: lift above the two-way 0.734 N/m: near certain (CFD1's 1.119 against FSI1's 0.764 N/m in
+#: the reference, and 1.3 mm against 0.8 is many standard errors). About 70 min alone.
+ONE_WAY_36S = ("time.end=36.0", "metrics.analysis_window=[12.0,36.0]")
+
+
 @pytest.mark.validate
 @pytest.mark.parametrize("suffix, sets", [
     pytest.param("", (), id="case"),
     pytest.param("-two-sided", ("bodies.flag.two_sided=true",), id="two-sided"),
-    pytest.param("-cubic", FIRST_SCHEME, id="cubic")])
+    pytest.param("-cubic", FIRST_SCHEME, id="cubic"),
+    pytest.param("-36s", ONE_WAY_36S, id="36s")])
 def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
     """One-way, the flow never sees the bar bend: its lift is that of the rigid bar (CFD1,
     1.119 N/m in the reference), above the coupled 0.764 N/m. Measured at D/20: 0.990 against
@@ -523,6 +541,7 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
         "two-way 1.175 mm, against the expectation (target: above it). The two-way uy is "
         "itself +43 % off the reference and wanders (std 0.42 mm over the window), so its "
         "window mean is biased; see test_fsi1_production_matches_turek_hron[cubic]."))),
+    pytest.param("-36s", ONE_WAY_36S, id="36s"),
 ])
 def test_fsi1_one_way_tip_deflection_above_two_way(suffix, sets):
     """The one-way bar carries the rigid bar's larger lift (see the test above) and no
@@ -533,6 +552,28 @@ def test_fsi1_one_way_tip_deflection_above_two_way(suffix, sets):
     window, where the one-sided pair swaps in the last one (the xfail above)."""
     one, two = fsi1_one_and_two_way(suffix, sets)
     assert one["uy"] > two["uy"]
+
+
+@pytest.mark.validate
+def test_fsi1_one_way_matches_the_finite_element_rigid_bar():
+    """One-way, the flow sees the bar rigid: Turek & Hron's CFD1 set-up. The rigid bar's
+    own lift and root moment (base reaction, means over 12-36 s) and the tip uy they give
+    against the finite-element CFD1 at D/80 on the body (coupling.turek_hron_reference:
+    0.6423 N/m, 0.07272 N m/m, and the case's bar bent statically by that load, 1.584 mm).
+    Target: each within 10 %, FSI1's own tolerance (Turek & Hron publish CFD1's drag and
+    lift on the whole body, not the bar's share, so the split is the finite-element one's)."""
+    from coupling.coupling_report import bar_load_window_means, fsi1_values
+    from tests.test_turek_hron_reference import turek_hron_reference
+    from tests.test_validation_flow import VALIDATION_OUT
+
+    name = "turek-hron-fsi1-oneway-36s"
+    summary = run_fsi1_production(name, "coupling.mode=one-way", "coupling.interval=0.02",
+                                  *ONE_WAY_36S)
+    rigid = turek_hron_reference()["cfd1"][-1]
+    (lift, moment), = bar_load_window_means(VALIDATION_OUT / name, [(12.0, 36.0)])
+    assert lift == pytest.approx(rigid["bar_fy_n_m"], rel=0.10)
+    assert moment == pytest.approx(rigid["bar_root_moment_n"], rel=0.10)
+    assert fsi1_values(summary)["uy"] == pytest.approx(rigid["tip_uy_m"], rel=0.10)
 
 
 def test_implicit_elastic_coupling_converges_and_agrees_with_explicit(tmp_path):
