@@ -784,6 +784,7 @@ def resolution_section(lines: list[str], load, rev, runs_dir: Path) -> None:
                   f"(not measured at D/{finest}; {check}). Bands: Cd 1.17–1.40, Cl amplitude "
                   f"0.50–0.75, St 0.19–0.20."]
     repeat_line(lines, load, rev, by_per_d)
+    shifting_line(lines, load, rev, by_per_d)
     lines.append("")
 
 
@@ -826,6 +827,30 @@ def repeat_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float
               "D/20–D/30 St change is within the windows' sampling). A repeat beyond it would "
               "put part of the refinement steps on the code or the shedding's realisation, not "
               "on the resolution."]
+
+
+def shifting_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float]]) -> None:
+    """The 10 D D/20 run with the shifting coefficient doubled (RE200_D20_10D_SHIFTING_4), once
+    it has completed and D/30 is recorded: each coefficient's change from the D/20 row as a
+    share of the D/20-D/30 step (its test: the Cl amplitude's share under a half)."""
+    shifted = load(RE200_D20_10D_SHIFTING_4)
+    if shifted is None or shifted.get("status") != "completed" or not {20, 30} <= set(by_per_d):
+        return
+    b = shifted["metrics"]["bodies"]["cylinder"]
+    cells = []
+    for k in _LABELS:
+        value = _finite(b.get(k))
+        step = by_per_d[30][k] - by_per_d[20][k]
+        share = (value - by_per_d[20][k]) / step if step else math.nan
+        cells.append(f"{_LABELS[k]} {value:.4f} ({value - by_per_d[20][k]:+.4f}, "
+                     f"{100 * share:.0f} % of the D/20–D/30 step {step:+.4f})")
+    lines += ["", f"The D/20 run with the shifting coefficient doubled, A = 4 "
+              f"({RE200_D20_10D_SHIFTING_4}, {rev(shifted)}; {wall_time(shifted)}): "
+              f"{'; '.join(cells)}. On the Taylor–Green vortex matched to the case, A = 4 cuts "
+              "the scheme's excess viscosity at D/20 below D/30's, so if that damping carried "
+              "the step, the coefficients would move most of the way to D/30's; the test asks "
+              "the Cl amplitude to rise by under half of its step (the boundary and shear "
+              "layers, about 1.4 dp thick at D/20, then carry the rest)."]
 
 
 def crossing_cell(summary: dict, run_dir: Path) -> str:

@@ -780,3 +780,23 @@ def test_scheme_label_names_what_differs_from_the_default_walls_and_body():
     linear = {"config": {"fluid": fluid, "walls": {"type": "adami", "no_slip_velocity": "linear"},
                          "bodies": {"c": {}}}}
     assert scheme_label(linear) == "Wendland C2, h = 2 dp, shifting lind, linear no-slip velocity"
+
+
+def test_shifting_line_gives_each_change_as_a_share_of_the_refinement_step():
+    """The report's A = 4 line: a Cl amplitude 0.25 above D/20's, whose D/30 is 1.0 above,
+    is a quarter of the step; nothing is written before the run completes."""
+    from coupling.flow_report import RE200_D20_10D_SHIFTING_4, shifting_line
+
+    by_per_d = {20: {"cd_mean": 1.3, "cl_amplitude": 0.5, "strouhal": 0.2},
+                30: {"cd_mean": 1.4, "cl_amplitude": 1.5, "strouhal": 0.19}}
+    run = {"status": "completed", "wall_time_s": 10.0,
+           "metrics": {"bodies": {"cylinder": {"cd_mean": 1.35, "cl_amplitude": 0.75,
+                                               "strouhal": 0.2}}}}
+    lines = []
+    shifting_line(lines, lambda name: run if name == RE200_D20_10D_SHIFTING_4 else None,
+                  lambda s: "abc1234", by_per_d)
+    assert "Cl amplitude 0.7500 (+0.2500, 25 % of the D/20–D/30 step +1.0000)" in lines[-1]
+    assert "mean Cd 1.3500 (+0.0500, 50 % of the D/20–D/30 step +0.1000)" in lines[-1]
+    lines = []
+    shifting_line(lines, lambda name: {**run, "status": "stopped"}, lambda s: "", by_per_d)
+    assert lines == []
