@@ -2,7 +2,8 @@
 
 The fluid run writes ``interface.h5`` (one :class:`~coupling.interface.InterfaceLoad` per
 ``coupling.interval``, each the mean load over its interval). This stage maps every frame onto
-the ``wetted_surface`` facets (:class:`~coupling.mapping.LoadMapping`, conservative) and solves
+the pier's whole lateral surface (:class:`~coupling.structure_stage.LateralSurface`, with
+:class:`~coupling.mapping.LoadMapping`: conservative) and solves
 the pier:
 
 - ``structure.analysis = "static"`` (or ``"static+modal"``): quasi-static, K u = F(t_k) at
@@ -28,13 +29,14 @@ from mpi4py import MPI
 from coupling.config import CaseConfig
 from coupling.force_analysis import analysis_window
 from coupling.interface import InterfaceHistory
-from coupling.mapping import LoadMapping, relative_mismatch
+from coupling.mapping import relative_mismatch
 from coupling.recorder import INTERFACE_NAME
 from coupling.structure_stage import (
     REACTION_COLUMNS,
     REACTION_SERIES_NAME,
     STRESS_COLUMNS,
     STRESS_SERIES_NAME,
+    LateralSurface,
     Log,
     _plot,
     _tip_probe,
@@ -68,11 +70,10 @@ def structure_from_history(case: CaseConfig, out_dir: pathlib.Path,
     times = comm.bcast([f.t for f in frames] if frames is not None else None, root=0)
     model, metrics, timings, log0 = build_model(cfg, out_dir, comm, log)
     clock = time.perf_counter()
-    facets = model.facet_set("wetted_surface").gather()
+    surface = LateralSurface(model)
     tractions, sources = [], []
     if comm.rank == 0:
-        mapping = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre,
-                              normals=facets.normals)
+        mapping = surface.load_mapping()
         for frame in frames:
             mapped = mapping.map(frame)
             tractions.append(mapped.traction)
@@ -82,15 +83,14 @@ def structure_from_history(case: CaseConfig, out_dir: pathlib.Path,
     tip_probe = _tip_probe(model, cfg)
 
     def load_vector(traction):
-        vector = model.traction_load_global("wetted_surface", traction)
+        vector = surface.load_vector(traction)
         vector.axpy(1.0, self_weight)
         return vector
 
     # The conservation check on what the FEM actually receives (the assembled load vector).
     force_mismatch, moment_mismatch, totals = [], [], []
     for k in range(len(times)):
-        vector = model.traction_load_global("wetted_surface",
-                                            tractions[k] if comm.rank == 0 else None)
+        vector = surface.load_vector(tractions[k] if comm.rank == 0 else None)
         force, moment = model.resultant(vector)
         vector.destroy()
         if comm.rank == 0:

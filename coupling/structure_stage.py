@@ -105,6 +105,50 @@ def lateral_groups(model) -> list[str]:
     return [g for g in ("wetted_surface", "dry_surface") if model.domain.has_group(g)]
 
 
+class LateralSurface:
+    """The outer lateral surface (:func:`lateral_groups`) as one ordered facet set: each
+    group's facets in its global order, in turn. The fluid's load goes onto all of it, as
+    the water reaches above its still level (the run-up on the front face, a wave's crest);
+    mapped onto ``wetted_surface`` alone, that load would be pressed below the waterline with
+    its resultant and moment kept. Measured on pier-current-oneway's mean load over 2-4 s
+    (6 % of the in-line force above the still level): the tip 4.0 % under that of the
+    particle forces applied where they act, against 0.6 % mapped onto the whole surface
+    (tests/test_one_way.py). Geometry on rank ``root`` only (None elsewhere)."""
+
+    def __init__(self, model, root: int = 0) -> None:
+        self.model = model
+        self.root = root
+        self.groups = lateral_groups(model)
+        sets = [model.facet_set(g) for g in self.groups]
+        self._splits = np.cumsum([f.num_global for f in sets])[:-1]
+        gathered = [f.gather(root) for f in sets]
+        self.centroids = self.normals = self.areas = None
+        if model.comm.rank == root:
+            self.centroids = np.concatenate([f.centroids for f in gathered])
+            self.normals = np.concatenate([f.normals for f in gathered])
+            self.areas = np.concatenate([f.areas for f in gathered])
+
+    def load_mapping(self):
+        """The conservative :class:`~coupling.mapping.LoadMapping` onto these facets, with the
+        moment about the base centre (rank ``root`` only)."""
+        from coupling.mapping import LoadMapping
+
+        return LoadMapping(self.centroids, self.areas, moment_origin=self.model.base_centre,
+                           normals=self.normals)
+
+    def load_vector(self, traction: np.ndarray | None):
+        """Consistent nodal forces (PETSc vector) of a traction (Pa) per facet in this set's
+        order, given on rank ``root`` (None elsewhere). Collective."""
+        parts = (np.split(traction, self._splits) if self.model.comm.rank == self.root
+                 else [None] * len(self.groups))
+        vector = self.model.traction_load_global(self.groups[0], parts[0], self.root)
+        for group, part in zip(self.groups[1:], parts[1:], strict=True):
+            extra = self.model.traction_load_global(group, part, self.root)
+            vector.axpy(1.0, extra)
+            extra.destroy()
+        return vector
+
+
 def _line_load_vector(model, groups: list[str], profile, direction, length: float):
     """Load vector of a line load q(s) (N/m) spread around the perimeter of ``groups``."""
     area = sum(model.facet_set(g).total_area() for g in groups)

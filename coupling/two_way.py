@@ -478,7 +478,8 @@ class ElasticCoupling(CouplingTotals):
 
     1. the body-surface forces (lumped as in :class:`~coupling.recorder.InterfaceRecorder`) are
        averaged over the window;
-    2. mapped conservatively onto the ``wetted_surface`` facets, assembled and stepped;
+    2. mapped conservatively onto the whole lateral surface (wetted and dry facets: the water
+       runs up above its still level), assembled and stepped;
     3. the displacement at the lateral facets' centroids comes back;
     4. interpolated (linear MLS, exact for rigid motions) to every body particle above the bed,
        which move there with the window-mean velocity and acceleration; those below the bed
@@ -488,9 +489,9 @@ class ElasticCoupling(CouplingTotals):
     def __init__(self, case: CaseConfig, sim, out_dir: Path, resume_time: float | None) -> None:
         from mpi4py import MPI
 
-        from coupling.mapping import LoadMapping, MotionMapping
+        from coupling.mapping import MotionMapping
         from coupling.recorder import InterfaceRecorder, pad3
-        from coupling.structure_stage import _tip_probe, build_model
+        from coupling.structure_stage import LateralSurface, _tip_probe, build_model
 
         st = case.structure
         self.case = case
@@ -502,9 +503,8 @@ class ElasticCoupling(CouplingTotals):
         self.model, self.build_metrics, _, _ = build_model(
             dataclasses.replace(st, added_mass_coefficient=0.0), out_dir, MPI.COMM_SELF,
             lambda *_: None)
-        facets = self.model.facet_set("wetted_surface").gather()
-        self.mapping = LoadMapping(facets.centroids, facets.areas,
-                                   moment_origin=self.model.base_centre, normals=facets.normals)
+        self.surface = LateralSurface(self.model)
+        self.mapping = self.surface.load_mapping()
         from coupling.runner import body_particle_sets
 
         # The body as built (identity order): not the current positions, which on a resume
@@ -513,13 +513,10 @@ class ElasticCoupling(CouplingTotals):
         self.recorder = InterfaceRecorder(sim, self.body_id, sim.body_surfaces[self.body_id],
                                           case.structure_origin, case.interface_axis,
                                           self.reference)
-        lateral = [self.model.facet_set(g).gather() for g in ("wetted_surface", "dry_surface")
-                   if self.model.domain.has_group(g)]
         # Facet centroids, pulled inside along the normal so that the (curved, P2) mesh surely
         # contains them; a linear interpolation from them is still exact for rigid motions.
         for pull in (0.02, 0.05, 0.1):
-            points = np.concatenate([f.centroids - pull * body.diameter * f.normals
-                                     for f in lateral])
+            points = self.surface.centroids - pull * body.diameter * self.surface.normals
             try:
                 self.evaluate = self.model.point_locator(points)
                 break
@@ -578,7 +575,7 @@ class ElasticCoupling(CouplingTotals):
 
         clock = time.perf_counter()
         mapped = self.mapping.map(load)
-        vector = self.model.traction_load_global("wetted_surface", mapped.traction)
+        vector = self.surface.load_vector(mapped.traction)
         force, moment = self.model.resultant(vector)
         self.force_mismatch = max(self.force_mismatch, relative_mismatch(
             force, mapped.force_source, mapped.force_scale))

@@ -56,12 +56,15 @@ mesh_size = 0.125
 
 
 def write_fake_history(out: Path, dp: float = 0.05) -> InterfaceLoad:
-    """The fake fluid: the surface lattice of a fluid body, the analytic pressure on it."""
-    levels = dp * (0.5 + np.arange(int(round(H / dp))))
+    """The fake fluid: the surface lattice of a fluid body, the analytic pressure on it. The
+    lattice covers the whole pier, dry above H as the fluid's body is (its surface particles
+    there carry no force), so that the mapping onto the whole lateral surface interpolates
+    there rather than extrapolating the wet part's gradient."""
+    levels = dp * (0.5 + np.arange(int(round(L / dp))))
     body = vertical_cylinder_3d((0.0, 0.0), 0.5 * D, dp, 1, levels)
     points = body.position + 0.5 * dp * body.normal
     theta = np.arctan2(points[:, 1], points[:, 0])
-    pressure = RHO_G * (H - points[:, 2]) * np.cos(theta)
+    pressure = RHO_G * np.maximum(H - points[:, 2], 0.0) * np.cos(theta)
     history = InterfaceHistory(out / "interface.h5")
     history.create("pier", (2.0, 2.0, 0.0), body.normal, body.area)
     load = None
@@ -101,7 +104,8 @@ def test_fake_fluid_load_gives_the_beam_deflection(fake_case):
     assert tips.shape == (2, 4)
     assert tips[1, 1] == pytest.approx(reference, rel=0.01)
     assert tips[0, 1] == pytest.approx(0.5 * tips[1, 1], rel=1e-9)  # linear in the load
-    assert structure["tip_displacement_max_m"] == pytest.approx(abs(tips[1, 1]), rel=1e-12)
+    assert structure["tip_displacement_max_m"] == pytest.approx(np.hypot(*tips[1, 1:3]),
+                                                                 rel=1e-10)
     assert structure["analysis"] == "quasi-static" and structure["frames"] == 2
     reaction = np.loadtxt(out / "structure_base_reaction.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(reaction[1, 1:4], load.total_force(), rtol=1e-8,
@@ -208,3 +212,43 @@ def test_quickstart_runs_one_way_end_to_end(tmp_path):
     refused = reuse("other", "fluid.c0_factor=12")
     assert refused.returncode == 2 and "fluid.c0_factor" in refused.stderr
     assert not (tmp_path / "other").exists()
+
+
+def test_pier_load_above_the_still_water_level_keeps_its_tip_deflection(tmp_path):
+    """The stiff pier run's mean SPH load over its window (docs/runs/pier-current-oneway, its
+    body-surface frames 2-4 s), mapped as the coupling maps it, bends the pier statically as
+    the same particle forces applied at their points do, within 2 % (measured: -0.6 %; the
+    points lump onto the nearest nodes). The water runs up the front face above the still
+    level (measured: 6 % of the in-line force there), so mapped onto ``wetted_surface`` alone,
+    as the code before LateralSurface did, the tip came out 4.0 % low."""
+    import h5py
+    from mpi4py import MPI
+
+    from coupling.config import load_case
+    from coupling.structure_stage import LateralSurface, _tip_probe, build_model
+
+    run = REPO / "docs" / "runs" / "pier-current-oneway"
+    case = load_case(CASES / "pier-current-oneway")
+    with h5py.File(run / "body_surface_pier.h5") as f:
+        frames = [f["frames"][k] for k in f["frames"]
+                  if 2.0 - 1e-6 <= f["frames"][k].attrs["time"] <= 4.0 + 1e-6]
+        force = np.mean([frame["force"][:] for frame in frames], axis=0)
+        points = frames[-1]["surface_position"][:] - np.asarray(case.structure_origin)
+        normals, areas = f["normal"][:], f["area"][:]
+    assert len(frames) == 8
+    # As the recorder keeps them: the body's particles above the base (it reaches below the bed).
+    on_pier = points[:, 2] >= 0.0
+    points, force = points[on_pier], force[on_pier]
+    normals, areas = normals[on_pier], areas[on_pier]
+    above = points[:, 2] > case.structure.still_water_level
+    assert force[above, 0].sum() > 0.03 * force[:, 0].sum()
+    load = InterfaceLoad(t=0.0, dt=0.0, points=points, normals=normals, areas=areas,
+                         traction=force / areas[:, None])
+    model, *_ = build_model(case.structure, tmp_path, MPI.COMM_SELF, lambda *_: None)
+    surface = LateralSurface(model)
+    assert surface.groups == ["wetted_surface", "dry_surface"]
+    mapped = surface.load_mapping().map(load)
+    tip = _tip_probe(model, case.structure)
+    mapped_tip = tip(model.solve_static(surface.load_vector(mapped.traction)))[0]
+    direct_tip = tip(model.solve_static(model.nodal_load(points, force)))[0]
+    assert mapped_tip[0] == pytest.approx(direct_tip[0], rel=0.02)
