@@ -199,6 +199,14 @@ def pier_section(lines, load, missing, rev, images: Path, runs: Path) -> None:
               "to the current damps it as well, which is why the flexible pier moves less "
               "two-way (the reasoning and numbers are in "
               "tests/test_two_way.py::test_pier_one_way_against_two_way_production).", "",
+              "These runs' code mapped the fluid's load onto the wetted facets below the still "
+              "level only, where the water runs up the front face above it; re-mapped onto the "
+              "whole lateral surface, as the coupling now does (`LateralSurface`), the stiff "
+              "pier's recorded mean load bends it a few per cent more "
+              "(tests/test_one_way.py::"
+              "test_pier_load_above_the_still_water_level_keeps_its_tip_deflection). Each run "
+              "and its one-way or two-way partner carried the same bias, so the ratios below "
+              "hold; the absolute tips and stresses are low by about as much.", "",
               "| run | pier | mode | D/dp | tip max (m) | tip rms (m) | window in-line mean (m) | "
               "window cross-flow std (m) | peak shear (Pa) | "
               "peak von Mises (Pa) | mean Cd | Cl amplitude | St | force mismatch | fluid s | "

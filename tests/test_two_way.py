@@ -317,7 +317,14 @@ def test_pier_one_way_against_two_way_production(case, stiff):
 
     The two cases share their fluid inputs, so the flexible pier's one-way run is its
     structure on the stiff pier's stored flow (``structure --from-fluid --fluid-run``, which
-    checks that the inputs agree): one-way, the flow does not depend on the pier."""
+    checks that the inputs agree): one-way, the flow does not depend on the pier.
+
+    All four records predate 358c94e, whose mapping puts the load on the whole lateral surface
+    rather than below the still level only: the stiff pier's mean load over 2-4 s, re-mapped,
+    bends the stiff pier 3.5 % more and the flexible one 3.6 % more (static, measured on the
+    format-1 frames: 0.9599 and 0.9588 of the particle forces applied where they act before,
+    0.9938 and 0.9932 after). Both runs of each pair carried that bias, so the ratios stand;
+    the records' absolute tips are low by about as much."""
     from tests.test_validation_flow import VALIDATION_OUT
 
     runs = {}
