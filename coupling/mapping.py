@@ -204,10 +204,21 @@ class LoadMapping:
     normals:
         (M, 3) the facets' outward unit normals: each facet then interpolates only from the
         particles facing its way (the module's docstring). Without them, any particle.
+    reference_points, reference_normals:
+        (K, 3) the particles' interface points and unit normals on the undeformed body: the
+        interpolation is then built once, on them, and used for every load of K points
+        wherever they have moved. The facets are the undeformed ones too, and a linear
+        structure takes its load there, so this is the small-displacement mapping; it costs
+        one build per run rather than one per window of a moving body, and a facet's
+        neighbours and :data:`SPREAD_CUTOFF`'s choice of directions cannot change from one
+        window to the next. Without them, the operator is built on each load's own points
+        (rebuilt when they move).
     """
 
     def __init__(self, centroids: np.ndarray, areas: np.ndarray, moment_origin=(0.0, 0.0, 0.0),
-                 neighbours: int = 12, normals: np.ndarray | None = None) -> None:
+                 neighbours: int = 12, normals: np.ndarray | None = None,
+                 reference_points: np.ndarray | None = None,
+                 reference_normals: np.ndarray | None = None) -> None:
         self.centroids = np.asarray(centroids, dtype=float)
         self.areas = np.asarray(areas, dtype=float)
         self.normals = None if normals is None else np.asarray(normals, dtype=float)
@@ -222,17 +233,27 @@ class LoadMapping:
                          * np.eye(3) - np.einsum("f,fi,fj->ij", self.areas, arm, arm))
         self._arm = arm
         self._total_area = total
+        self._fixed = reference_points is not None
+        if self._fixed:
+            self._build(np.asarray(reference_points, dtype=float), reference_normals)
+
+    def _build(self, points: np.ndarray, normals: np.ndarray | None) -> None:
+        facing = {} if self.normals is None else {"source_normals": normals,
+                                                  "target_normals": self.normals}
+        self._operator = LinearMLS(points, self.centroids, self.neighbours, rcond=SPREAD_CUTOFF,
+                                   **facing)
+        self._operator_points = points.copy()
 
     def _interpolator(self, load: InterfaceLoad) -> LinearMLS:
-        # The particle surface moves little (or not at all): rebuild only when it moved.
         points = load.points
-        if self._operator is None or self._operator_points.shape != points.shape or not (
+        if self._fixed:
+            if points.shape != self._operator_points.shape:
+                raise ValueError(f"the mapping is fixed on {self._operator_points.shape[0]} "
+                                 f"reference points; the load has {points.shape[0]}")
+        elif self._operator is None or self._operator_points.shape != points.shape or not (
                 np.allclose(self._operator_points, points, rtol=0.0, atol=1e-12)):
-            facing = {} if self.normals is None else {"source_normals": load.normals,
-                                                      "target_normals": self.normals}
-            self._operator = LinearMLS(points, self.centroids, self.neighbours,
-                                       rcond=SPREAD_CUTOFF, **facing)
-            self._operator_points = points.copy()
+            # The particle surface moves little (or not at all): rebuild only when it moved.
+            self._build(points, load.normals)
         return self._operator
 
     def map(self, load: InterfaceLoad) -> MappedLoad:

@@ -88,6 +88,10 @@ class InterfaceRecorder:
         on_pier = on_structure(where[member_of])
         self.surface_ident = ident[on_pier]
         self.normals = pad3(np.asarray(surface["normal"], dtype=float)[on_pier])
+        #: the interface points where the body was built (``reference``, else the current
+        #: positions): what a load mapping fixed on the undeformed surface is built on
+        self.reference_points = (pad3(where[member_of[on_pier]]) + self.offset * self.normals
+                                 - self.origin)
         self.areas = np.asarray(surface["area"], dtype=float)[on_pier]
         self.num_members = members.shape[0]
         self.keep = on_structure(where)

@@ -128,13 +128,15 @@ class LateralSurface:
             self.normals = np.concatenate([f.normals for f in gathered])
             self.areas = np.concatenate([f.areas for f in gathered])
 
-    def load_mapping(self):
+    def load_mapping(self, reference_points=None, reference_normals=None):
         """The conservative :class:`~coupling.mapping.LoadMapping` onto these facets, with the
-        moment about the base centre (rank ``root`` only)."""
+        moment about the base centre (rank ``root`` only); fixed on the particles'
+        ``reference_points`` where given."""
         from coupling.mapping import LoadMapping
 
         return LoadMapping(self.centroids, self.areas, moment_origin=self.model.base_centre,
-                           normals=self.normals)
+                           normals=self.normals, reference_points=reference_points,
+                           reference_normals=reference_normals)
 
     def load_vector(self, traction: np.ndarray | None):
         """Consistent nodal forces (PETSc vector) of a traction (Pa) per facet in this set's

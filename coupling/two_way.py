@@ -504,7 +504,6 @@ class ElasticCoupling(CouplingTotals):
             dataclasses.replace(st, added_mass_coefficient=0.0), out_dir, MPI.COMM_SELF,
             lambda *_: None)
         self.surface = LateralSurface(self.model)
-        self.mapping = self.surface.load_mapping()
         from coupling.runner import body_particle_sets
 
         # The body as built (identity order): not the current positions, which on a resume
@@ -513,6 +512,9 @@ class ElasticCoupling(CouplingTotals):
         self.recorder = InterfaceRecorder(sim, self.body_id, sim.body_surfaces[self.body_id],
                                           case.structure_origin, case.interface_axis,
                                           self.reference)
+        # Built once on the undeformed body, where the linear structure takes its load.
+        self.mapping = self.surface.load_mapping(self.recorder.reference_points,
+                                                 self.recorder.normals)
         # Facet centroids, pulled inside along the normal so that the (curved, P2) mesh surely
         # contains them; a linear interpolation from them is still exact for rigid motions.
         for pull in (0.02, 0.05, 0.1):

@@ -122,6 +122,35 @@ def test_mapped_traction_follows_the_analytic_field(pier, name, dp):
     assert np.sqrt(np.mean(error**2)) / scale < 0.03
 
 
+def test_load_mapping_fixed_on_reference_points_builds_once(pier):
+    """Fixed on the undeformed particles, the mapping builds its operator once and maps a
+    displaced body's load as the same tractions on the undeformed body (moved along its
+    force, so that its moment is unchanged), conserving the displaced load's force and
+    moment; unfixed, it rebuilds on the moved points. A load of another size is a clear
+    error."""
+    _, facets = pier
+    load = interface_load("cos_theta", 0.0125)
+    moved = InterfaceLoad(t=load.t, dt=load.dt, points=load.points + [2e-3, 0.0, 0.0],
+                          normals=load.normals, areas=load.areas, traction=load.traction)
+    fixed = LoadMapping(facets.centroids, facets.areas, normals=facets.normals,
+                        reference_points=load.points, reference_normals=load.normals)
+    operator = fixed._operator
+    on_moved = fixed.map(moved)
+    assert fixed._operator is operator
+    np.testing.assert_allclose(on_moved.traction, fixed.map(load).traction, rtol=0.0,
+                               atol=1e-9 * np.abs(on_moved.traction).max())
+    assert on_moved.force_mismatch_rel < 1e-10 and on_moved.moment_mismatch_rel < 1e-10
+    free = LoadMapping(facets.centroids, facets.areas, normals=facets.normals)
+    free.map(load)
+    operator = free._operator
+    free.map(moved)
+    assert free._operator is not operator
+    fewer = InterfaceLoad(t=0.0, dt=0.0, points=load.points[:-1], normals=load.normals[:-1],
+                          areas=load.areas[:-1], traction=load.traction[:-1])
+    with pytest.raises(ValueError, match="reference points"):
+        fixed.map(fewer)
+
+
 BAR_LENGTH, BAR_HALF = 0.35, 0.01
 
 
