@@ -36,7 +36,9 @@ then restores the resultant with a distribution that is not the fluid's. Measure
 bar's mean SPH load (docs/runs/turek-hron-fsi1-48s, 12-48 s): its static tip deflection is
 0.833 mm with the load applied where the particles are, 0.754 mm mapped as before 33730b9 (any
 particle, the full linear basis about the facet: 12 neighbours; -0.60 mm with 8, where the
-faces hardly mix, so the basis was the larger fault), and 0.826 mm now
+faces hardly mix, so the basis was the larger fault), and 0.826 mm with the fix; a two-way
+coupling now builds the operator once, on the undeformed body (``reference_points``), where it
+gives 0.8274 mm against 0.8279 mm for the forces at those points
 (tests/test_turek_hron_reference.py::test_fsi1_sph_load_maps_without_losing_the_tip_deflection).
 """
 
@@ -207,12 +209,19 @@ class LoadMapping:
     reference_points, reference_normals:
         (K, 3) the particles' interface points and unit normals on the undeformed body: the
         interpolation is then built once, on them, and used for every load of K points
-        wherever they have moved. The facets are the undeformed ones too, and a linear
-        structure takes its load there, so this is the small-displacement mapping; it costs
-        one build per run rather than one per window of a moving body, and a facet's
-        neighbours and :data:`SPREAD_CUTOFF`'s choice of directions cannot change from one
-        window to the next. Without them, the operator is built on each load's own points
-        (rebuilt when they move).
+        wherever they have moved, and the moment kept is that of the particle forces at
+        these points. The facets are the undeformed ones, and a linear structure is in
+        equilibrium there, so this is the small-displacement mapping, consistent in both.
+        Mixing the two (the tractions placed from the undeformed body, the moment taken on
+        the deflected one) is not: on the FSI1 bar the deflection w times the bar's drag Fx
+        adds Σ w Fx = 0.0011 N m/m (3 % of its root moment), a geometric stiffening that a
+        linear bar lacks, and the correction would spread it as a torque that bent the bar
+        3 % less. Measured on the [48s] run's mean load (12-48 s): fixed, the static tip is
+        0.8274 mm against 0.8279 mm for the particle forces applied at the undeformed points.
+        It also costs one build per run rather than one per window of a moving body, and a
+        facet's neighbours and :data:`SPREAD_CUTOFF`'s choice of directions cannot change
+        from one window to the next. Without them, the operator and the moment are those of
+        each load's own points (the operator rebuilt when they move).
     """
 
     def __init__(self, centroids: np.ndarray, areas: np.ndarray, moment_origin=(0.0, 0.0, 0.0),
@@ -257,24 +266,26 @@ class LoadMapping:
         return self._operator
 
     def map(self, load: InterfaceLoad) -> MappedLoad:
-        """Facet tractions (M, 3) carrying exactly the load's total force and moment."""
+        """Facet tractions (M, 3) carrying exactly the load's total force and moment (fixed on
+        reference points: its moment there, see the class)."""
         traction = self._interpolator(load)(load.traction)
         forces = traction * self.areas[:, None]
+        particle_forces = load.force
+        points = self._operator_points if self._fixed else load.points
         force_source = load.total_force()
-        moment_source = load.total_moment(self.mean_point)
+        moment_source = moment_of(points, particle_forces, self.mean_point)
         delta_force = force_source - forces.sum(axis=0)
         forces += self.areas[:, None] * (delta_force / self._total_area)
         delta_moment = moment_source - moment_of(self.centroids, forces, self.mean_point)
         mu = np.linalg.lstsq(self._inertia, delta_moment, rcond=1e-12)[0]
         forces += self.areas[:, None] * np.cross(mu, self._arm)
         traction = forces / self.areas[:, None]
-        particle_forces = load.force
         force_scale = float(np.linalg.norm(particle_forces, axis=1).sum())
-        lever = np.linalg.norm(load.points - self.origin, axis=1)
+        lever = np.linalg.norm(points - self.origin, axis=1)
         return MappedLoad(
             t=load.t, traction=traction,
             force_source=force_source,
-            moment_source=load.total_moment(self.origin),
+            moment_source=moment_of(points, particle_forces, self.origin),
             force_mapped=forces.sum(axis=0),
             moment_mapped=moment_of(self.centroids, forces, self.origin),
             force_scale=force_scale,

@@ -124,10 +124,10 @@ def test_mapped_traction_follows_the_analytic_field(pier, name, dp):
 
 def test_load_mapping_fixed_on_reference_points_builds_once(pier):
     """Fixed on the undeformed particles, the mapping builds its operator once and maps a
-    displaced body's load as the same tractions on the undeformed body (moved along its
-    force, so that its moment is unchanged), conserving the displaced load's force and
-    moment; unfixed, it rebuilds on the moved points. A load of another size is a clear
-    error."""
+    displaced body's load as the same tractions on the undeformed body, with the force and
+    the moment of its particle forces at the undeformed points (here moved along the force,
+    so that the moment is the same either way); unfixed, it rebuilds on the moved points. A
+    load of another size is a clear error."""
     _, facets = pier
     load = interface_load("cos_theta", 0.0125)
     moved = InterfaceLoad(t=load.t, dt=load.dt, points=load.points + [2e-3, 0.0, 0.0],

@@ -97,11 +97,14 @@ def test_fsi1_elastic_bar_matches_turek_hron(bar_model):
 
 def test_fsi1_sph_load_maps_without_losing_the_tip_deflection(bar_model):
     """The FSI1 run's mean SPH load on the bar over 12-48 s (docs/runs/turek-hron-fsi1-48s,
-    its body-surface frames, 1 s apart), mapped onto the bar's facets as the coupling maps it,
-    bends the bar statically as much as the same particle forces applied at their points do,
-    to within 2 % (measured 0.826 against 0.833 mm; the points lump onto the nearest nodes).
-    Mapped as that run mapped it (any particle, the full linear basis) it gave 0.754 mm, 9 %
-    less, which is how the run's uy came out 12 % low (coupling.mapping)."""
+    its body-surface frames, 1 s apart), mapped onto the bar's facets as the coupling maps it
+    (fixed on the undeformed body, its frame at t = 0), bends the bar statically as much as
+    the same particle forces applied at those points do, to within 1 % (measured 0.8274
+    against 0.8279 mm; the points lump onto the nearest nodes). Built instead on the last
+    frame's deflected points, as before ee12a6d, it gave 0.826 mm, against 0.833 mm for the
+    forces at those points. Mapped as that run mapped it (any particle, the full linear
+    basis) it gave 0.754 mm, 9 % less, which is how the run's uy came out 12 % low
+    (coupling.mapping)."""
     import h5py
 
     from coupling.interface import InterfaceLoad
@@ -113,7 +116,10 @@ def test_fsi1_sph_load_maps_without_losing_the_tip_deflection(bar_model):
     root = np.array([*bar_root(), 0.0])
     with h5py.File(REPO / "docs" / "runs" / "turek-hron-fsi1-48s" / "body_surface_flag.h5") as f:
         normals, areas = f["normal"][:], f["area"][:]
-        frames = [f["frames"][k] for k in f["frames"]
+        keys = list(f["frames"])
+        assert f["frames"][keys[0]].attrs["time"] == 0.0
+        undeformed = f["frames"][keys[0]]["surface_position"][:]
+        frames = [f["frames"][k] for k in keys
                   if 12.0 - 1e-6 <= f["frames"][k].attrs["time"] <= 48.0 + 1e-6]
         force = np.mean([frame["force"][:] for frame in frames], axis=0)
         surface = frames[-1]["surface_position"][:]
@@ -123,16 +129,17 @@ def test_fsi1_sph_load_maps_without_losing_the_tip_deflection(bar_model):
     def pad(a):
         return np.column_stack([a, np.zeros(len(a))])
 
-    points = pad(surface[on_bar]) - root
-    load = InterfaceLoad(t=0.0, dt=0.0, points=points, normals=pad(normals[on_bar]),
+    reference, bar_normals = pad(undeformed[on_bar]) - root, pad(normals[on_bar])
+    load = InterfaceLoad(t=0.0, dt=0.0, points=pad(surface[on_bar]) - root, normals=bar_normals,
                          areas=areas[on_bar], traction=pad(force[on_bar]) / areas[on_bar][:, None])
     facets = model.facet_set("wetted_surface").gather()
     mapped = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre,
-                         normals=facets.normals).map(load)
+                         normals=facets.normals, reference_points=reference,
+                         reference_normals=bar_normals).map(load)
     mapped_tip = bar.tip(model.solve_static(
         model.traction_load_global("wetted_surface", mapped.traction)))
-    direct_tip = bar.tip(model.solve_static(model.nodal_load(points, pad(force[on_bar]))))
-    assert mapped_tip[1] == pytest.approx(direct_tip[1], rel=0.02)
+    direct_tip = bar.tip(model.solve_static(model.nodal_load(reference, pad(force[on_bar]))))
+    assert mapped_tip[1] == pytest.approx(direct_tip[1], rel=0.01)
 
 
 def turek_hron_reference() -> dict:
