@@ -354,6 +354,24 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # judged is the one set above.
     pytest.param("turek-hron-fsi1-36s", ("time.end=36.0", "metrics.analysis_window=[12.0,36.0]"),
                  id="36s"),
+    # Set before the run, in the commit that adds this row (the two-sided bar, from t = 0, with
+    # the mapping that keeps the faces apart, on the whole lateral surface and fixed on the
+    # undeformed body: c5b09e1 and after). The [two-sided-24s] row's old mapping gave 0.953 mm
+    # (+16.1 %) over 12-24 s; its frames cannot be re-mapped, but on the one-sided [48s] run's
+    # mean load the old mapping lost 9 % of the static tip, mostly through the uncentred basis,
+    # which the two-sided bar shared (the facing filter matters less where the faces' pressures
+    # are kept apart). Scaled by 1.09: about 1.04 mm (+27 %). A 12-24 s mean of a fresh
+    # realisation carries a standard error of about 0.055-0.08 mm (the [two-sided-24s] and
+    # [36s] rows). Predicted: uy 0.88-1.20 mm, so a miss of the 10 % target (0.903 mm) with
+    # about a four-in-five chance, on the high side; drag 13.9-14.0 N/m; lift 0.72-0.78 N/m;
+    # the bar's own lift (base reaction, 12-24 s) above the one-sided [36s] run's 0.405 N/m and
+    # above the finite-element FSI1's 0.4052 N/m by 4-12 % (its 3-12 s excess over the
+    # one-sided bar was 7 %). If uy passes, the two-sided bar is a candidate for the default;
+    # if it misses high, as predicted, the one-sided bar stays: with the same mapping it is the
+    # one that meets the reference. About 50 min alone.
+    pytest.param("turek-hron-fsi1-two-sided-24s-new-mapping",
+                 ("bodies.flag.two_sided=true", "time.end=24.0",
+                  "metrics.analysis_window=[12.0,24.0]"), id="two-sided-24s-new-mapping"),
     pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
                  id="48s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured (docs/runs/turek-hron-fsi1-48s, clean de803bb, from t = 0, 78,769 steps): over "
