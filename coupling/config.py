@@ -773,6 +773,16 @@ def check_coupling(cfg: CaseConfig, structure_table: dict) -> None:
                 f"Key 'structure.still_water_level' has value {st.still_water_level}; it must "
                 f"be the fluid's water level, {level:g} m (geometry.water_origin + water_size), "
                 "so that the wetted surface is where the fluid loads it.")
+        # The load goes onto the whole lateral surface (coupling.structure_stage.LateralSurface),
+        # interpolated from the body's particles: above their top there are none to take it from.
+        origin_z = cfg.structure_origin[2]
+        if origin_z + st.length > cfg.body_top + 1e-9 * st.length:
+            raise ConfigError(
+                f"Key 'structure.length' has value {st.length}; the coupled body's particles "
+                f"end at z = {cfg.body_top:g} m (the tank's top with its headroom), so the "
+                f"pier, from z = {origin_z:g} m, must be at most {cfg.body_top - origin_z:g} m "
+                "long: above that its dry surface has no particles to take the fluid's load "
+                "from. Make the tank taller or the pier shorter.")
 
 
 def bar_root_x(body: BodySection) -> float:

@@ -840,6 +840,9 @@ def shifting_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, flo
     cells = []
     for k in _LABELS:
         value = _finite(b.get(k))
+        if not math.isfinite(value):
+            cells.append(f"{_LABELS[k]} missing")
+            continue
         step = by_per_d[30][k] - by_per_d[20][k]
         share = (value - by_per_d[20][k]) / step if step else math.nan
         cells.append(f"{_LABELS[k]} {value:.4f} ({value - by_per_d[20][k]:+.4f}, "

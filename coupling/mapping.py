@@ -1,8 +1,9 @@
 r"""Mapping between the fluid's body-surface points and the structure's interface facets.
 
 Loads are mapped *conservatively* (the total force and the moment are those of the fluid side,
-to round-off), motion *consistently* (an interpolation that reproduces every linear field, so
-rigid translations and rotations exactly).
+to round-off; for a mapping fixed on the undeformed body, the moment of the fluid's forces at
+the undeformed points: :class:`LoadMapping`), motion *consistently* (an interpolation that
+reproduces every linear field, so rigid translations and rotations exactly).
 
 Both rest on one interpolation operator, :class:`LinearMLS`: moving least squares with a linear
 basis and Wendland C2 weights over the k nearest source points (Liu & Gu 2005, ch. 5; the
@@ -243,6 +244,9 @@ class LoadMapping:
         self._arm = arm
         self._total_area = total
         self._fixed = reference_points is not None
+        if self._fixed and self.normals is not None and reference_normals is None:
+            raise ValueError("reference_points need reference_normals where the facets have "
+                             "normals (else the facing filter is lost)")
         if self._fixed:
             self._build(np.asarray(reference_points, dtype=float), reference_normals)
 

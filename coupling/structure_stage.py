@@ -11,8 +11,10 @@
   ``structure_base_reaction.csv`` (t, Fx, Fy, Fz, Mx, My, Mz about the base centre);
 - ``structure_deflection.csv``/``.png`` (static centreline deflection against the beam
   reference) or ``structure_top_displacement.png`` (dynamic);
-- ``structure_wetted_surface_facets.csv``: the ordered interface facets (index, centroid,
-  normal, area) that a per-facet traction (``load.file = "*.npy"``, or the coupling) refers to.
+- ``structure_wetted_surface_facets.csv``: the ordered ``wetted_surface`` facets (index,
+  centroid, normal, area) that a per-facet traction (``load.file = "*.npy"``) refers to; the
+  coupling's facets are the whole lateral surface (:class:`LateralSurface`: these, then the
+  ``dry_surface`` ones).
 
 It returns the metrics dict for ``summary.json``. It is collective over ``comm``: run it on
 every rank (``mpirun -n N``); files other than the XDMF are written by rank 0.
@@ -110,7 +112,7 @@ class LateralSurface:
     group's facets in its global order, in turn. The fluid's load goes onto all of it, as
     the water reaches above its still level (the run-up on the front face, a wave's crest);
     mapped onto ``wetted_surface`` alone, that load would be pressed below the waterline with
-    its resultant and moment kept. Measured on pier-current-oneway's mean load over 2-4 s
+    its resultant and moment kept. Measured on pier-current-oneway's mean load over 2.0-3.75 s
     (6 % of the in-line force above the still level): the tip 4.0 % under that of the
     particle forces applied where they act, against 0.6 % mapped onto the whole surface
     (tests/test_one_way.py). Geometry on rank ``root`` only (None elsewhere)."""

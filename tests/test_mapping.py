@@ -124,31 +124,39 @@ def test_mapped_traction_follows_the_analytic_field(pier, name, dp):
 
 def test_load_mapping_fixed_on_reference_points_builds_once(pier):
     """Fixed on the undeformed particles, the mapping builds its operator once and maps a
-    displaced body's load as the same tractions on the undeformed body, with the force and
-    the moment of its particle forces at the undeformed points (here moved along the force,
-    so that the moment is the same either way); unfixed, it rebuilds on the moved points. A
-    load of another size is a clear error."""
+    displaced body's load exactly as the same forces on the undeformed body: the tractions,
+    and the moment kept, that of the forces at the undeformed points (not the displaced
+    ones'). Unfixed, it rebuilds on the moved points and keeps their moment. A load of
+    another size, or reference points without their normals, is a clear error."""
     _, facets = pier
     load = interface_load("cos_theta", 0.0125)
-    moved = InterfaceLoad(t=load.t, dt=load.dt, points=load.points + [2e-3, 0.0, 0.0],
+    moved = InterfaceLoad(t=load.t, dt=load.dt, points=load.points + [2e-3, 1e-3, 0.0],
                           normals=load.normals, areas=load.areas, traction=load.traction)
+    origin = np.array([0.0, 0.0, 0.0])
+    assert np.linalg.norm(moved.total_moment(origin) - load.total_moment(origin)) > 1e-3 * (
+        np.linalg.norm(load.total_moment(origin)))
     fixed = LoadMapping(facets.centroids, facets.areas, normals=facets.normals,
                         reference_points=load.points, reference_normals=load.normals)
     operator = fixed._operator
     on_moved = fixed.map(moved)
     assert fixed._operator is operator
     np.testing.assert_allclose(on_moved.traction, fixed.map(load).traction, rtol=0.0,
-                               atol=1e-9 * np.abs(on_moved.traction).max())
+                               atol=1e-12 * np.abs(on_moved.traction).max())
+    np.testing.assert_allclose(on_moved.moment_source, load.total_moment(origin), rtol=1e-12)
     assert on_moved.force_mismatch_rel < 1e-10 and on_moved.moment_mismatch_rel < 1e-10
     free = LoadMapping(facets.centroids, facets.areas, normals=facets.normals)
     free.map(load)
     operator = free._operator
-    free.map(moved)
+    free_moved = free.map(moved)
     assert free._operator is not operator
+    np.testing.assert_allclose(free_moved.moment_source, moved.total_moment(origin), rtol=1e-12)
     fewer = InterfaceLoad(t=0.0, dt=0.0, points=load.points[:-1], normals=load.normals[:-1],
                           areas=load.areas[:-1], traction=load.traction[:-1])
     with pytest.raises(ValueError, match="reference points"):
         fixed.map(fewer)
+    with pytest.raises(ValueError, match="reference_normals"):
+        LoadMapping(facets.centroids, facets.areas, normals=facets.normals,
+                    reference_points=load.points)
 
 
 BAR_LENGTH, BAR_HALF = 0.35, 0.01

@@ -159,6 +159,9 @@ def test_coupled_case_config_errors(tmp_path):
         f"still_water_level = {H}", "still_water_level = 2.0"))
     assert "structure.load.type" in error(FAKE_CASE + '[structure.load]\ntype = "uniform_line"\n')
     assert "coupling.mode" in error(FAKE_CASE.replace('mode = "one-way"', 'mode = "both"'))
+    # A pier above the body's particles (the tank's 6 m and its headroom) has nothing to map from.
+    assert "Key 'structure.length' has value 9.0" in error(FAKE_CASE.replace(
+        f"length = {L}", "length = 9.0"))
 
 
 def test_quickstart_runs_one_way_end_to_end(tmp_path):
@@ -216,9 +219,11 @@ def test_quickstart_runs_one_way_end_to_end(tmp_path):
 
 def test_pier_load_above_the_still_water_level_keeps_its_tip_deflection(tmp_path):
     """The stiff pier run's mean SPH load over its window (docs/runs/pier-current-oneway, its
-    body-surface frames 2-4 s), mapped as the coupling maps it, bends the pier statically as
-    the same particle forces applied at their points do, within 2 % (measured: -0.6 %; the
-    points lump onto the nearest nodes). The water runs up the front face above the still
+    eight body-surface frames at 2.0-3.75 s, format 1: the surface particles' own forces,
+    without the inner particles' share that the recorder lumps onto them), mapped by the
+    coupling's mapping (LateralSurface), bends the pier statically as the same particle forces
+    applied at their points do, within 2 % (measured: -0.6 %; the points lump onto the
+    nearest nodes). The water runs up the front face above the still
     level (measured: 6 % of the in-line force there), so mapped onto ``wetted_surface`` alone,
     as the code before LateralSurface did, the tip came out 4.0 % low."""
     import h5py

@@ -108,7 +108,7 @@ def test_fsi1_sph_load_maps_without_losing_the_tip_deflection(bar_model):
     import h5py
 
     from coupling.interface import InterfaceLoad
-    from coupling.mapping import LoadMapping
+    from coupling.structure_stage import LateralSurface
     from coupling.turek_hron_reference import bar_root
 
     bar, _ = bar_model
@@ -132,12 +132,9 @@ def test_fsi1_sph_load_maps_without_losing_the_tip_deflection(bar_model):
     reference, bar_normals = pad(undeformed[on_bar]) - root, pad(normals[on_bar])
     load = InterfaceLoad(t=0.0, dt=0.0, points=pad(surface[on_bar]) - root, normals=bar_normals,
                          areas=areas[on_bar], traction=pad(force[on_bar]) / areas[on_bar][:, None])
-    facets = model.facet_set("wetted_surface").gather()
-    mapped = LoadMapping(facets.centroids, facets.areas, moment_origin=model.base_centre,
-                         normals=facets.normals, reference_points=reference,
-                         reference_normals=bar_normals).map(load)
-    mapped_tip = bar.tip(model.solve_static(
-        model.traction_load_global("wetted_surface", mapped.traction)))
+    surface = LateralSurface(model)
+    mapped = surface.load_mapping(reference, bar_normals).map(load)
+    mapped_tip = bar.tip(model.solve_static(surface.load_vector(mapped.traction)))
     direct_tip = bar.tip(model.solve_static(model.nodal_load(reference, pad(force[on_bar]))))
     assert mapped_tip[1] == pytest.approx(direct_tip[1], rel=0.01)
 
