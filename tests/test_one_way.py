@@ -159,9 +159,10 @@ def test_coupled_case_config_errors(tmp_path):
         f"still_water_level = {H}", "still_water_level = 2.0"))
     assert "structure.load.type" in error(FAKE_CASE + '[structure.load]\ntype = "uniform_line"\n')
     assert "coupling.mode" in error(FAKE_CASE.replace('mode = "one-way"', 'mode = "both"'))
-    # A pier above the body's particles (the tank's 6 m and its headroom) has nothing to map from.
-    assert "Key 'structure.length' has value 9.0" in error(FAKE_CASE.replace(
-        f"length = {L}", "length = 9.0"))
+    # A pier above the body's particles (to 9 m: the tank's 6 m and its headroom, half of it)
+    # has nothing to map from.
+    assert "Key 'structure.length' has value 9.5" in error(FAKE_CASE.replace(
+        f"length = {L}", "length = 9.5"))
 
 
 def test_quickstart_runs_one_way_end_to_end(tmp_path):
