@@ -364,14 +364,17 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # realisation carries a standard error of about 0.055-0.08 mm (the [two-sided-24s] and
     # [36s] rows). Predicted: uy 0.88-1.20 mm, so a miss of the 10 % target (0.903 mm) with
     # about a four-in-five chance, on the high side; drag 13.9-14.0 N/m; lift 0.72-0.78 N/m;
-    # the bar's own lift (base reaction, 12-24 s) above the one-sided [36s] run's 0.405 N/m and
+    # the bar's own lift (base reaction, over its window) above the one-sided [36s] run's 0.405 N/m and
     # above the finite-element FSI1's 0.4052 N/m by 4-12 % (its 3-12 s excess over the
     # one-sided bar was 7 %). If uy passes, the two-sided bar is a candidate for the default;
     # if it misses high, as predicted, the one-sided bar stays: with the same mapping it is the
-    # one that meets the reference. About 50 min alone.
-    pytest.param("turek-hron-fsi1-two-sided-24s-new-mapping",
-                 ("bodies.flag.two_sided=true", "time.end=24.0",
-                  "metrics.analysis_window=[12.0,24.0]"), id="two-sided-24s-new-mapping"),
+    # one that meets the reference. Revised before the run started, to fit the stop's time: to
+    # 21 s, averaged over 9-21 s (12 s, as before; the [two-sided-24s] run's 3 s means over
+    # 3-24 s, 0.70-1.07 mm, show no trend after 6 s), with the same predicted ranges. About
+    # 43 min alone.
+    pytest.param("turek-hron-fsi1-two-sided-21s-new-mapping",
+                 ("bodies.flag.two_sided=true", "time.end=21.0",
+                  "metrics.analysis_window=[9.0,21.0]"), id="two-sided-21s-new-mapping"),
     pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
                  id="48s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured (docs/runs/turek-hron-fsi1-48s, clean de803bb, from t = 0, 78,769 steps): over "
