@@ -364,8 +364,8 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # realisation carries a standard error of about 0.055-0.08 mm (the [two-sided-24s] and
     # [36s] rows). Predicted: uy 0.88-1.20 mm, so a miss of the 10 % target (0.903 mm) with
     # about a four-in-five chance, on the high side; drag 13.9-14.0 N/m; lift 0.72-0.78 N/m;
-    # the bar's own lift (base reaction, over its window) above the one-sided [36s] run's 0.405 N/m and
-    # above the finite-element FSI1's 0.4052 N/m by 4-12 % (its 3-12 s excess over the
+    # the bar's own lift (base reaction, over its window) above the one-sided [36s] run's
+    # 0.405 N/m and above the finite-element FSI1's 0.4052 N/m by 4-12 % (its 3-12 s excess over the
     # one-sided bar was 7 %). If uy passes, the two-sided bar is a candidate for the default;
     # if it misses high, as predicted, the one-sided bar stays: with the same mapping it is the
     # one that meets the reference. Revised before the run started, to fit the stop's time: to
