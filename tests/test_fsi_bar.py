@@ -369,12 +369,12 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # one-sided bar was 7 %). If uy passes, the two-sided bar is a candidate for the default;
     # if it misses high, as predicted, the one-sided bar stays: with the same mapping it is the
     # one that meets the reference. Revised before the run started, to fit the stop's time: to
-    # 21 s, averaged over 9-21 s (12 s, as before; the [two-sided-24s] run's 3 s means over
+    # 18 s, averaged over 6-18 s (12 s, as before; the [two-sided-24s] run's 3 s means over
     # 3-24 s, 0.70-1.07 mm, show no trend after 6 s), with the same predicted ranges. About
-    # 43 min alone.
-    pytest.param("turek-hron-fsi1-two-sided-21s-new-mapping",
-                 ("bodies.flag.two_sided=true", "time.end=21.0",
-                  "metrics.analysis_window=[9.0,21.0]"), id="two-sided-21s-new-mapping"),
+    # 37 min alone.
+    pytest.param("turek-hron-fsi1-two-sided-18s-new-mapping",
+                 ("bodies.flag.two_sided=true", "time.end=18.0",
+                  "metrics.analysis_window=[6.0,18.0]"), id="two-sided-18s-new-mapping"),
     pytest.param("turek-hron-fsi1-48s", ("time.end=48.0", "metrics.analysis_window=[12.0,48.0]"),
                  id="48s", marks=pytest.mark.xfail(strict=True, reason=(
     "Measured (docs/runs/turek-hron-fsi1-48s, clean de803bb, from t = 0, 78,769 steps): over "
