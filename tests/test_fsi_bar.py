@@ -555,7 +555,10 @@ def test_fsi1_one_way_keeps_the_rigid_bar_lift(suffix, sets):
         "with the resultant and moment kept (a static bias of -9 % in uy on the [48s] run's "
         "mean load, tests/test_fsi_bar.py); these runs' frames (format 1) cannot be re-mapped, "
         "so their own biases are not known, and the one-way run's structure can be re-solved "
-        "only from a new fluid run (its interface history was not kept)."))),
+        "only from a new fluid run (its interface history was not kept). Measured later over "
+        "a window that can rank them (the [36s] rows, 12-36 s, the fixed mapping): one-way uy "
+        "1.675 mm against two-way 0.800 mm, standard errors 0.18 and 0.06 mm, so the order "
+        "holds there and this row's miss is its 3 s window's."))),
     pytest.param("-two-sided", ("bodies.flag.two_sided=true",), id="two-sided"),
     pytest.param("-cubic", FIRST_SCHEME, id="cubic", marks=pytest.mark.xfail(strict=True, reason=(
         "The first scheme, measured at D/20 (code of d86c8aa): one-way tip uy 0.670 mm < "
