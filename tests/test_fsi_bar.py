@@ -371,7 +371,15 @@ FIRST_SCHEME_FSI1 = (*FIRST_SCHEME, "coupling.interval=0.0005")
     # one that meets the reference. Revised before the run started, to fit the stop's time: to
     # 18 s, averaged over 6-18 s (12 s, as before; the [two-sided-24s] run's 3 s means over
     # 3-24 s, 0.70-1.07 mm, show no trend after 6 s), with the same predicted ranges. About
-    # 37 min alone.
+    # 37 min alone. Measured (clean c262387, 2026 s, never paused): uy 0.8755 mm (+6.7 %;
+    # standard error 0.100 mm on 6.7 samples, a lower bound), ux -0.9 %, drag 13.93 N/m
+    # (-2.5 %), lift 0.758 N/m (-0.8 %): a pass. The uy range missed just low (0.8755 against
+    # 0.88) and the four-in-five odds of a miss were wrong; drag, lift and the bar's own lift
+    # held: 0.4319 N/m, +6.6 % of the finite-element FSI1's (root moment +10.9 %), against
+    # -0.2 % (+1.4 %) for the one-sided [36s] run. The tips of the two bars (0.876 and 0.800
+    # mm) differ by under one combined standard error; their bar loads, whose 3 s means
+    # wander by a few per cent, do not: the one-sided bar's is the finite element's, so it
+    # stays the default.
     pytest.param("turek-hron-fsi1-two-sided-18s-new-mapping",
                  ("bodies.flag.two_sided=true", "time.end=18.0",
                   "metrics.analysis_window=[6.0,18.0]"), id="two-sided-18s-new-mapping"),
