@@ -798,6 +798,18 @@ def repeat_tolerance(key: str, record: float, finest: float) -> float:
     return abs(finest - record) / 4
 
 
+def _d20_change_cells(run: dict, by_per_d: dict[int, dict[str, float]], cell) -> list[str]:
+    """'label value (cell)' per coefficient of a 10 D D/20 variant ``run``, ``cell(key, value,
+    change from the D/20 row)`` giving the bracket; 'label missing' where the run lacks it."""
+    b = run["metrics"]["bodies"]["cylinder"]
+    cells = []
+    for k in _LABELS:
+        value = _finite(b.get(k))
+        cells.append(f"{_LABELS[k]} missing" if not math.isfinite(value) else
+                     f"{_LABELS[k]} {value:.4f} {cell(k, value, value - by_per_d[20][k])}")
+    return cells
+
+
 def repeat_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float]]) -> None:
     """The 10 D D/20 run repeated at other code than its record's (RE200_D20_10D_REPEAT), once
     it has completed and D/30 is recorded: its change from the record against the tolerance
@@ -808,17 +820,12 @@ def repeat_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, float
         return
     same_code = (repeat["provenance"].get("git_revision")
                  == record["provenance"].get("git_revision"))
-    b = repeat["metrics"]["bodies"]["cylinder"]
-    cells = []
-    for k in _LABELS:
-        value = _finite(b.get(k))
-        if not math.isfinite(value):
-            cells.append(f"{_LABELS[k]} missing")
-            continue
-        change = value - by_per_d[20][k]
+    def cell(k: str, value: float, change: float) -> str:
         tolerance = repeat_tolerance(k, by_per_d[20][k], by_per_d[30][k])
         verdict = "within" if abs(change) < tolerance else "beyond"
-        cells.append(f"{_LABELS[k]} {value:.4f} ({change:+.4f}, {verdict} {tolerance:.4f})")
+        return f"({change:+.4f}, {verdict} {tolerance:.4f})"
+
+    cells = _d20_change_cells(repeat, by_per_d, cell)
     code = ("at the record's own commit, so one realisation, not a repeat" if same_code
             else f"at {rev(repeat)}, the D/20 row's at {rev(record)}")
     lines += ["", f"The D/20 run repeated ({RE200_D20_10D_REPEAT}, {code}; {wall_time(repeat)}): "
@@ -836,17 +843,12 @@ def shifting_line(lines: list[str], load, rev, by_per_d: dict[int, dict[str, flo
     shifted = load(RE200_D20_10D_SHIFTING_4)
     if shifted is None or shifted.get("status") != "completed" or not {20, 30} <= set(by_per_d):
         return
-    b = shifted["metrics"]["bodies"]["cylinder"]
-    cells = []
-    for k in _LABELS:
-        value = _finite(b.get(k))
-        if not math.isfinite(value):
-            cells.append(f"{_LABELS[k]} missing")
-            continue
+    def cell(k: str, value: float, change: float) -> str:
         step = by_per_d[30][k] - by_per_d[20][k]
-        share = (value - by_per_d[20][k]) / step if step else math.nan
-        cells.append(f"{_LABELS[k]} {value:.4f} ({value - by_per_d[20][k]:+.4f}, "
-                     f"{100 * share:.0f} % of the D/20–D/30 step {step:+.4f})")
+        share = change / step if step else math.nan
+        return f"({change:+.4f}, {100 * share:.0f} % of the D/20–D/30 step {step:+.4f})"
+
+    cells = _d20_change_cells(shifted, by_per_d, cell)
     lines += ["", f"The D/20 run with the shifting coefficient doubled, A = 4 "
               f"({RE200_D20_10D_SHIFTING_4}, {rev(shifted)}; {wall_time(shifted)}): "
               f"{'; '.join(cells)}. On the Taylor–Green vortex matched to the case, A = 4 cuts "
