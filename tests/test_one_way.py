@@ -105,7 +105,7 @@ def test_fake_fluid_load_gives_the_beam_deflection(fake_case):
     assert tips[1, 1] == pytest.approx(reference, rel=0.01)
     assert tips[0, 1] == pytest.approx(0.5 * tips[1, 1], rel=1e-9)  # linear in the load
     assert structure["tip_displacement_max_m"] == pytest.approx(np.hypot(*tips[1, 1:3]),
-                                                                 rel=1e-10)
+                                                                 rel=1e-12)
     assert structure["analysis"] == "quasi-static" and structure["frames"] == 2
     reaction = np.loadtxt(out / "structure_base_reaction.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(reaction[1, 1:4], load.total_force(), rtol=1e-8,
